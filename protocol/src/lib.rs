@@ -1,0 +1,24 @@
+//! Wire protocol of wmr-slip.
+//!
+//! Everything a plant, a real robot base, a dashboard or the controller needs to talk to each
+//! other over Zenoh, and nothing else (no Zenoh dependency here, so a bridge or a test can use
+//! it without pulling in a network stack):
+//!
+//! - [`messages`]: every message as a fixed-layout serde struct, units in the doc comments;
+//! - [`keys`]: the key expressions, as functions of a robot id;
+//! - [`codec`]: the one place that turns messages into bytes and back (header + bincode 1.3);
+//! - [`validate`]: finite numbers, physical ranges, forward-moving sequence numbers;
+//! - [`counters`]: accepted / rejected message counters by reason.
+//!
+//! `protocol/README.md` is the byte-level specification of the same thing.
+
+pub mod codec;
+pub mod counters;
+pub mod keys;
+pub mod messages;
+pub mod validate;
+
+pub use codec::{decode, encode, encode_into, peek_header, DecodeError, Header, HEADER_LEN};
+pub use counters::RejectReason;
+pub use messages::*;
+pub use validate::{Limits, SequenceGuard, ValidationError};

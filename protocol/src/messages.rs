@@ -1,0 +1,355 @@
+//! Every message of the system, as plain serde structs with a fixed wire layout.
+//!
+//! Wheel order is always `[left, right]`. Times are nanoseconds on the *plant* clock (the
+//! clock of the base or simulator that produced the sensor sample); the controller never uses
+//! its own wall clock inside the control law, so a run is reproducible.
+//!
+//! Every field is fixed-size (no `Option`, no strings, no vectors), so each message has one
+//! constant [`WireMessage::BODY_LEN`] and every field a constant byte offset, which
+//! `protocol/README.md` lists. Enums are encoded as their `u32` variant index.
+
+use serde::{Deserialize, Serialize};
+
+/// Kind byte of the payload header: which message the body holds.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[repr(u8)]
+pub enum MessageKind {
+    /// [`SensorSample`].
+    SensorSample = 1,
+    /// [`ReferenceSample`].
+    ReferenceSample = 2,
+    /// [`TorqueCommand`].
+    TorqueCommand = 3,
+    /// [`SlipEstimate`].
+    SlipEstimate = 4,
+    /// [`ControllerStatus`].
+    ControllerStatus = 5,
+    /// [`PlantTruth`].
+    PlantTruth = 6,
+}
+
+impl MessageKind {
+    /// All kinds, in kind-byte order.
+    pub const ALL: [MessageKind; 6] = [
+        MessageKind::SensorSample,
+        MessageKind::ReferenceSample,
+        MessageKind::TorqueCommand,
+        MessageKind::SlipEstimate,
+        MessageKind::ControllerStatus,
+        MessageKind::PlantTruth,
+    ];
+
+    /// The kind for a header's kind byte, if it is one this version knows.
+    pub fn from_byte(b: u8) -> Option<Self> {
+        Self::ALL.into_iter().find(|k| *k as u8 == b)
+    }
+
+    /// Body length in bytes of this kind (the header not included).
+    pub fn body_len(self) -> usize {
+        match self {
+            MessageKind::SensorSample => SensorSample::BODY_LEN,
+            MessageKind::ReferenceSample => ReferenceSample::BODY_LEN,
+            MessageKind::TorqueCommand => TorqueCommand::BODY_LEN,
+            MessageKind::SlipEstimate => SlipEstimate::BODY_LEN,
+            MessageKind::ControllerStatus => ControllerStatus::BODY_LEN,
+            MessageKind::PlantTruth => PlantTruth::BODY_LEN,
+        }
+    }
+
+    /// Human-readable name, as used in the golden index and in logs.
+    pub fn name(self) -> &'static str {
+        match self {
+            MessageKind::SensorSample => "SensorSample",
+            MessageKind::ReferenceSample => "ReferenceSample",
+            MessageKind::TorqueCommand => "TorqueCommand",
+            MessageKind::SlipEstimate => "SlipEstimate",
+            MessageKind::ControllerStatus => "ControllerStatus",
+            MessageKind::PlantTruth => "PlantTruth",
+        }
+    }
+}
+
+/// A message that can travel on the wire.
+pub trait WireMessage: Serialize + for<'de> Deserialize<'de> {
+    /// Kind byte written in the header.
+    const KIND: MessageKind;
+    /// Exact body length in bytes (bincode, fixed-int, little-endian).
+    const BODY_LEN: usize;
+}
+
+/// Bits of [`SensorSample::valid`]: which fields the base actually measured in this sample.
+pub mod sensor_valid {
+    /// `omega_l`, `omega_r` (wheel encoders).
+    pub const ENCODERS: u32 = 1 << 0;
+    /// `yaw_rate` (IMU gyro z).
+    pub const YAW_RATE: u32 = 1 << 1;
+    /// `x`, `y` (localisation position).
+    pub const POSITION: u32 = 1 << 2;
+    /// `theta` (localisation heading).
+    pub const HEADING: u32 = 1 << 3;
+    /// `v` (ground speed: optical flow, GNSS, fused odometry).
+    pub const GROUND_SPEED: u32 = 1 << 4;
+    /// Every signal present.
+    pub const ALL: u32 = ENCODERS | YAW_RATE | POSITION | HEADING | GROUND_SPEED;
+}
+
+/// Plant or real base → controller, once per control period.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct SensorSample {
+    /// Sequence number, strictly increasing per robot.
+    pub seq: u64,
+    /// Sample time [ns, plant clock].
+    pub t_ns: u64,
+    /// Left encoder wheel speed ω_l [rad/s].
+    pub omega_l: f64,
+    /// Right encoder wheel speed ω_r [rad/s].
+    pub omega_r: f64,
+    /// IMU yaw rate θ̇ [rad/s].
+    pub yaw_rate: f64,
+    /// Localisation position x [m], world frame.
+    pub x: f64,
+    /// Localisation position y [m], world frame.
+    pub y: f64,
+    /// Localisation heading θ [rad], world frame, any winding (not wrapped).
+    pub theta: f64,
+    /// Ground speed v [m/s] along the heading, where the base measures one.
+    pub v: f64,
+    /// Validity bitmask, see [`sensor_valid`]. A field whose bit is clear must be ignored.
+    pub valid: u32,
+}
+
+impl WireMessage for SensorSample {
+    const KIND: MessageKind = MessageKind::SensorSample;
+    const BODY_LEN: usize = 8 + 8 + 7 * 8 + 4;
+}
+
+/// Planner → controller: the reference trajectory at one instant.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct ReferenceSample {
+    /// Sequence number, strictly increasing per robot.
+    pub seq: u64,
+    /// Time this reference point belongs to [ns, plant clock].
+    pub t_ns: u64,
+    /// Reference position x_r [m].
+    pub x_r: f64,
+    /// Reference position y_r [m].
+    pub y_r: f64,
+    /// Reference heading θ_r [rad].
+    pub theta_r: f64,
+    /// Reference linear speed v_r [m/s].
+    pub v_r: f64,
+    /// Reference angular speed w_r [rad/s].
+    pub w_r: f64,
+    /// Reference linear acceleration v̇_r [m/s²].
+    pub v_r_dot: f64,
+    /// Reference angular acceleration ẇ_r [rad/s²].
+    pub w_r_dot: f64,
+}
+
+impl WireMessage for ReferenceSample {
+    const KIND: MessageKind = MessageKind::ReferenceSample;
+    const BODY_LEN: usize = 8 + 8 + 7 * 8;
+}
+
+/// Operating mode of the controller for one robot.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
+pub enum ControllerMode {
+    /// Waiting for the first sensor sample and reference; torque is zero.
+    #[default]
+    Waiting,
+    /// Closed-loop tracking.
+    Tracking,
+    /// Safe stop: torque forced to zero (see [`ModeReason`]); resumes by itself.
+    SafeStop,
+    /// Fault: torque forced to zero until the controller is restarted.
+    Fault,
+}
+
+/// Why the controller is in its current mode.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
+pub enum ModeReason {
+    /// Nothing to report.
+    #[default]
+    None,
+    /// No sensor sample received yet.
+    NoSensorData,
+    /// No reference received yet.
+    NoReference,
+    /// Sensor samples stopped for longer than the watchdog time.
+    SensorTimeout,
+    /// The reference is stale; its speed is being ramped down.
+    ReferenceStale,
+    /// A sample lacked a signal the controller needs (validity bit clear).
+    MissingSignal,
+    /// The controller state became non-finite; it was reset.
+    NumericalFault,
+    /// The service is shutting down; the final torque is zero.
+    Shutdown,
+}
+
+/// Bits of [`TorqueCommand::saturated`].
+pub mod saturation {
+    /// τ_l was clipped to the torque limit.
+    pub const LEFT: u32 = 1 << 0;
+    /// τ_r was clipped to the torque limit.
+    pub const RIGHT: u32 = 1 << 1;
+}
+
+/// Controller → base: the wheel torques answering one sensor sample.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct TorqueCommand {
+    /// Sequence number of the [`SensorSample`] this command answers.
+    pub seq: u64,
+    /// Sample time of that sensor sample [ns, plant clock].
+    pub t_ns: u64,
+    /// Left wheel torque τ_l [N·m].
+    pub tau_l: f64,
+    /// Right wheel torque τ_r [N·m].
+    pub tau_r: f64,
+    /// Saturation flags, see [`saturation`].
+    pub saturated: u32,
+    /// Controller mode that produced this command.
+    pub mode: ControllerMode,
+}
+
+impl WireMessage for TorqueCommand {
+    const KIND: MessageKind = MessageKind::TorqueCommand;
+    const BODY_LEN: usize = 8 + 8 + 8 + 8 + 4 + 4;
+}
+
+/// Bits of [`SlipEstimate::flags`].
+pub mod slip_flags {
+    /// î_l is held (left wheel too slow to estimate).
+    pub const HELD_LEFT: u32 = 1 << 0;
+    /// î_r is held (right wheel too slow to estimate).
+    pub const HELD_RIGHT: u32 = 1 << 1;
+    /// The active controller has no slip observer; î is zero.
+    pub const NO_OBSERVER: u32 = 1 << 2;
+}
+
+/// Controller → anyone: the slip observer's estimate after one sensor sample.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct SlipEstimate {
+    /// Sequence number of the [`SensorSample`] this estimate follows.
+    pub seq: u64,
+    /// Sample time of that sensor sample [ns, plant clock].
+    pub t_ns: u64,
+    /// Estimated left slip ratio î_l [1], in [0, 1).
+    pub i_hat_l: f64,
+    /// Estimated right slip ratio î_r [1], in [0, 1).
+    pub i_hat_r: f64,
+    /// Observer sliding variable s₁ = θ − θ̂₁ [rad].
+    pub s1: f64,
+    /// Observer sliding variable s₂ = θ − θ̂₂ [rad].
+    pub s2: f64,
+    /// Flags, see [`slip_flags`].
+    pub flags: u32,
+}
+
+impl WireMessage for SlipEstimate {
+    const KIND: MessageKind = MessageKind::SlipEstimate;
+    const BODY_LEN: usize = 8 + 8 + 4 * 8 + 4;
+}
+
+/// Counts of messages accepted and rejected, by reason, for one robot.
+///
+/// Every counter is cumulative since the controller started.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub struct MessageCounters {
+    /// Sensor samples accepted.
+    pub sensor_accepted: u64,
+    /// References accepted.
+    pub reference_accepted: u64,
+    /// Payloads shorter than the header or the body.
+    pub truncated: u64,
+    /// Payloads longer than the message (trailing bytes) or than the size limit.
+    pub oversize: u64,
+    /// Payloads without the protocol magic.
+    pub bad_magic: u64,
+    /// Payloads of another schema version.
+    pub bad_version: u64,
+    /// Payloads whose kind does not belong on the key they arrived on.
+    pub wrong_kind: u64,
+    /// Bodies that did not decode (e.g. an unknown enum value).
+    pub malformed: u64,
+    /// Messages with a NaN or infinite field.
+    pub non_finite: u64,
+    /// Messages with a field outside its physical range.
+    pub out_of_range: u64,
+    /// Messages whose sequence number did not move forward.
+    pub stale_sequence: u64,
+}
+
+/// Controller → anyone, at a lower rate: what the controller is doing for one robot.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct ControllerStatus {
+    /// Sequence number of the last accepted [`SensorSample`].
+    pub seq: u64,
+    /// Sample time of that sensor sample [ns, plant clock].
+    pub t_ns: u64,
+    /// Current mode.
+    pub mode: ControllerMode,
+    /// Why the controller is in this mode.
+    pub reason: ModeReason,
+    /// Longitudinal tracking error x_e [m], robot frame.
+    pub x_e: f64,
+    /// Lateral tracking error y_e [m], robot frame.
+    pub y_e: f64,
+    /// Heading error θ_e [rad], wrapped to (−π, π].
+    pub theta_e: f64,
+    /// Dynamic-loop sliding variable s_l [rad/s].
+    pub s_l: f64,
+    /// Dynamic-loop sliding variable s_r [rad/s].
+    pub s_r: f64,
+    /// FWNN output û_l [N·m].
+    pub u_hat_l: f64,
+    /// FWNN output û_r [N·m].
+    pub u_hat_r: f64,
+    /// Wall time the last control step took [ns] (decode to encode, controller clock).
+    pub compute_ns: u64,
+    /// Number of watchdog trips into safe-stop since start.
+    pub watchdog_trips: u64,
+    /// Message counters.
+    pub counters: MessageCounters,
+}
+
+impl WireMessage for ControllerStatus {
+    const KIND: MessageKind = MessageKind::ControllerStatus;
+    const BODY_LEN: usize = 8 + 8 + 4 + 4 + 7 * 8 + 8 + 8 + 11 * 8;
+}
+
+/// Simulator → dashboards and evaluation only; the controller never subscribes to it.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct PlantTruth {
+    /// Sequence number of the [`SensorSample`] published at the same instant.
+    pub seq: u64,
+    /// Simulation time [ns].
+    pub t_ns: u64,
+    /// True position x [m].
+    pub x: f64,
+    /// True position y [m].
+    pub y: f64,
+    /// True heading θ [rad].
+    pub theta: f64,
+    /// True ground speed v [m/s].
+    pub v: f64,
+    /// True yaw rate w [rad/s].
+    pub w: f64,
+    /// True left slip ratio i_l [1].
+    pub i_l: f64,
+    /// True right slip ratio i_r [1].
+    pub i_r: f64,
+    /// Applied disturbance torque τ_d,l [N·m].
+    pub tau_d_l: f64,
+    /// Applied disturbance torque τ_d,r [N·m].
+    pub tau_d_r: f64,
+    /// Torque applied to the left wheel in this step [N·m] (after actuator limits).
+    pub tau_l: f64,
+    /// Torque applied to the right wheel in this step [N·m] (after actuator limits).
+    pub tau_r: f64,
+}
+
+impl WireMessage for PlantTruth {
+    const KIND: MessageKind = MessageKind::PlantTruth;
+    const BODY_LEN: usize = 8 + 8 + 11 * 8;
+}

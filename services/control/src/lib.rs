@@ -1,0 +1,1 @@
+//! Control core of wmr-slip (pure Rust, no I/O).

@@ -1,0 +1,1 @@
+//! wmr-slip controller service.

@@ -1,0 +1,1 @@
+//! Zenoh session set-up shared by wmr-slip processes.
