@@ -1,0 +1,211 @@
+"""Every protocol message as a frozen dataclass, with its fixed little-endian body layout.
+
+Mirrors `protocol/src/messages.rs` field for field and in the same order. The body is
+bincode 1.3 with fixed-int little-endian encoding, which for these all-fixed-size structs is
+plain packed little-endian: u64 -> "Q", f64 -> "d", u32 -> "I", enums -> u32 variant index.
+"""
+
+from __future__ import annotations
+
+import enum
+import struct
+from dataclasses import dataclass, fields
+from typing import ClassVar
+
+
+class MessageKind(enum.IntEnum):
+    """Kind byte of the payload header."""
+
+    SensorSample = 1
+    ReferenceSample = 2
+    TorqueCommand = 3
+    SlipEstimate = 4
+    ControllerStatus = 5
+    PlantTruth = 6
+
+
+class ControllerMode(enum.IntEnum):
+    """Operating mode of the controller for one robot (u32 variant index)."""
+
+    Waiting = 0
+    Tracking = 1
+    SafeStop = 2
+    Fault = 3
+
+
+class ModeReason(enum.IntEnum):
+    """Why the controller is in its current mode (u32 variant index)."""
+
+    None_ = 0
+    NoSensorData = 1
+    NoReference = 2
+    SensorTimeout = 3
+    ReferenceStale = 4
+    MissingSignal = 5
+    NumericalFault = 6
+    Shutdown = 7
+
+    @property
+    def label(self) -> str:
+        """The Rust variant name (`None` for `None_`)."""
+        return "None" if self is ModeReason.None_ else self.name
+
+
+@dataclass(frozen=True)
+class MessageCounters:
+    """Cumulative counts of messages accepted and rejected, by reason."""
+
+    sensor_accepted: int
+    reference_accepted: int
+    truncated: int
+    oversize: int
+    bad_magic: int
+    bad_version: int
+    wrong_kind: int
+    malformed: int
+    non_finite: int
+    out_of_range: int
+    stale_sequence: int
+
+
+class Message:
+    """Base of every wire message: `KIND`, and the body's struct format `FORMAT`."""
+
+    KIND: ClassVar[MessageKind]
+    FORMAT: ClassVar[str]
+
+    @classmethod
+    def body_len(cls) -> int:
+        """Exact body length in bytes (the header not included)."""
+        return struct.calcsize(cls.FORMAT)
+
+
+@dataclass(frozen=True)
+class SensorSample(Message):
+    """Plant or real base -> controller, once per control period."""
+
+    KIND: ClassVar[MessageKind] = MessageKind.SensorSample
+    FORMAT: ClassVar[str] = "<QQdddddddI"
+    seq: int
+    t_ns: int
+    omega_l: float
+    omega_r: float
+    yaw_rate: float
+    x: float
+    y: float
+    theta: float
+    v: float
+    valid: int
+
+
+@dataclass(frozen=True)
+class ReferenceSample(Message):
+    """Planner -> controller: the reference trajectory at one instant."""
+
+    KIND: ClassVar[MessageKind] = MessageKind.ReferenceSample
+    FORMAT: ClassVar[str] = "<QQddddddd"
+    seq: int
+    t_ns: int
+    x_r: float
+    y_r: float
+    theta_r: float
+    v_r: float
+    w_r: float
+    v_r_dot: float
+    w_r_dot: float
+
+
+@dataclass(frozen=True)
+class TorqueCommand(Message):
+    """Controller -> base: the wheel torques answering one sensor sample."""
+
+    KIND: ClassVar[MessageKind] = MessageKind.TorqueCommand
+    FORMAT: ClassVar[str] = "<QQddII"
+    seq: int
+    t_ns: int
+    tau_l: float
+    tau_r: float
+    saturated: int
+    mode: ControllerMode
+
+
+@dataclass(frozen=True)
+class SlipEstimate(Message):
+    """Controller -> anyone: the slip observer's estimate after one sensor sample."""
+
+    KIND: ClassVar[MessageKind] = MessageKind.SlipEstimate
+    FORMAT: ClassVar[str] = "<QQddddI"
+    seq: int
+    t_ns: int
+    i_hat_l: float
+    i_hat_r: float
+    s1: float
+    s2: float
+    flags: int
+
+
+@dataclass(frozen=True)
+class ControllerStatus(Message):
+    """Controller -> anyone, at a lower rate: what the controller is doing for one robot."""
+
+    KIND: ClassVar[MessageKind] = MessageKind.ControllerStatus
+    FORMAT: ClassVar[str] = "<QQIIdddddddQQ" + "Q" * 11
+    seq: int
+    t_ns: int
+    mode: ControllerMode
+    reason: ModeReason
+    x_e: float
+    y_e: float
+    theta_e: float
+    s_l: float
+    s_r: float
+    u_hat_l: float
+    u_hat_r: float
+    compute_ns: int
+    watchdog_trips: int
+    counters: MessageCounters
+
+
+@dataclass(frozen=True)
+class PlantTruth(Message):
+    """Simulator -> dashboards and evaluation only."""
+
+    KIND: ClassVar[MessageKind] = MessageKind.PlantTruth
+    FORMAT: ClassVar[str] = "<QQ" + "d" * 11
+    seq: int
+    t_ns: int
+    x: float
+    y: float
+    theta: float
+    v: float
+    w: float
+    i_l: float
+    i_r: float
+    tau_d_l: float
+    tau_d_r: float
+    tau_l: float
+    tau_r: float
+
+
+MESSAGE_TYPES: dict[MessageKind, type[Message]] = {
+    cls.KIND: cls
+    for cls in (
+        SensorSample,
+        ReferenceSample,
+        TorqueCommand,
+        SlipEstimate,
+        ControllerStatus,
+        PlantTruth,
+    )
+}
+
+# Which fields hold an enum, per message type (the struct gives their raw u32 index).
+ENUM_FIELDS: dict[type[Message], dict[str, type[enum.IntEnum]]] = {
+    TorqueCommand: {"mode": ControllerMode},
+    ControllerStatus: {"mode": ControllerMode, "reason": ModeReason},
+}
+
+
+def field_names(cls: type[Message]) -> list[str]:
+    """Field names of a message type, in wire order."""
+    return [f.name for f in fields(cls)]  # type: ignore[arg-type]
