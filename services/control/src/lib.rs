@@ -1,1 +1,20 @@
-//! Control core of wmr-slip (pure Rust, no I/O).
+//! Control core of wmr-slip (pure Rust, no I/O): the controller of Wu et al.'s paper
+//! (sliding-mode slip observer, kinematic auxiliary controller, FWNN with H∞ robust law) and
+//! the baselines it is compared with, for a differential-drive robot under wheel slip.
+//!
+//! Wheel order is always `[left, right]`. See `docs/control.md` for the derivation and every
+//! correction made to the paper's equations.
+
+pub mod asmc;
+pub mod config;
+pub mod controller;
+pub mod estimator;
+pub mod fwnn;
+pub mod kinematic;
+pub mod observer;
+pub mod params;
+pub mod robust;
+
+pub use config::{ConfigError, ControllerConfig, ControllerKind};
+pub use controller::{ControlOutput, Controller, FwnnWeights};
+pub use params::RobotParams;

@@ -1,0 +1,213 @@
+//! Controller configuration: every gain, read by serde from TOML, with the working 1 kHz gain
+//! set as [`Default`].
+
+use crate::asmc::AsmcConfig;
+use crate::estimator::EstimatorConfig;
+use crate::fwnn::FwnnConfig;
+use crate::kinematic::KinematicConfig;
+use crate::observer::ObserverConfig;
+use crate::params::RobotParams;
+use crate::robust::RobustConfig;
+use serde::{Deserialize, Serialize};
+use std::str::FromStr;
+
+/// Error in a controller configuration or learned-weight file.
+#[derive(Debug, thiserror::Error, Clone, PartialEq)]
+pub enum ConfigError {
+    /// The TOML did not parse into a config.
+    #[error("config parse error: {0}")]
+    Parse(String),
+    /// A value is out of range.
+    #[error("invalid config: {0}")]
+    Invalid(String),
+    /// Learned weights do not fit this controller.
+    #[error("learned weights do not match: {0}")]
+    Shape(String),
+    /// Unknown controller name.
+    #[error("unknown controller kind {0:?} (expected fwnn-smo, fwnn or asmc)")]
+    UnknownKind(String),
+}
+
+/// Which controller runs.
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq, Hash, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum ControllerKind {
+    /// The paper's full controller: SMO slip observer + FWNN + H∞ law.
+    #[default]
+    FwnnSmo,
+    /// The same without the observer (η̂ = ω): the paper's "direct control without estimation".
+    Fwnn,
+    /// Adaptive sliding-mode control, the paper's comparison (no observer).
+    Asmc,
+}
+
+impl ControllerKind {
+    /// Every kind, in `--compare` order.
+    pub const ALL: [ControllerKind; 3] = [
+        ControllerKind::FwnnSmo,
+        ControllerKind::Fwnn,
+        ControllerKind::Asmc,
+    ];
+    /// The kebab-case name.
+    pub fn name(self) -> &'static str {
+        match self {
+            ControllerKind::FwnnSmo => "fwnn-smo",
+            ControllerKind::Fwnn => "fwnn",
+            ControllerKind::Asmc => "asmc",
+        }
+    }
+    /// True for kinds that run the slip observer.
+    pub fn has_observer(self) -> bool {
+        matches!(self, ControllerKind::FwnnSmo)
+    }
+}
+
+impl FromStr for ControllerKind {
+    type Err = ConfigError;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        Self::ALL
+            .into_iter()
+            .find(|k| k.name() == s)
+            .ok_or_else(|| ConfigError::UnknownKind(s.to_string()))
+    }
+}
+
+impl std::fmt::Display for ControllerKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// Every parameter of a controller.
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[serde(default, deny_unknown_fields)]
+pub struct ControllerConfig {
+    /// Which controller.
+    pub kind: ControllerKind,
+    /// Nominal control period dt [s] (used on the first step and when sample times are unusable).
+    pub dt: f64,
+    /// Robot model the controller assumes.
+    pub robot: RobotParams,
+    /// Kinematic auxiliary controller (eq 30).
+    pub kinematic: KinematicConfig,
+    /// Slip observer (eq 15–19).
+    pub observer: ObserverConfig,
+    /// FWNN (eq 38–43, 52).
+    pub fwnn: FwnnConfig,
+    /// H∞ law and surface (eq 36, 51).
+    pub robust: RobustConfig,
+    /// ASMC baseline.
+    pub asmc: AsmcConfig,
+    /// State estimation.
+    pub estimator: EstimatorConfig,
+    /// Per-wheel torque limit |τ_k| ≤ torque_limit [N·m]; none if absent.
+    pub torque_limit: Option<f64>,
+    /// Commanded speed limit [m/s] on |v_c| and every wheel's ground speed; none if absent.
+    pub speed_limit: Option<f64>,
+    /// Largest dt [s] accepted from sample times (longer gaps are clipped to it).
+    pub dt_max: f64,
+}
+
+impl Default for ControllerConfig {
+    fn default() -> Self {
+        Self {
+            kind: ControllerKind::FwnnSmo,
+            dt: 1e-3,
+            robot: RobotParams::default(),
+            kinematic: KinematicConfig::default(),
+            observer: ObserverConfig::default(),
+            fwnn: FwnnConfig::default(),
+            robust: RobustConfig::default(),
+            asmc: AsmcConfig::default(),
+            estimator: EstimatorConfig::default(),
+            torque_limit: None,
+            speed_limit: None,
+            dt_max: 0.02,
+        }
+    }
+}
+
+fn pos(name: &str, v: f64) -> Result<(), ConfigError> {
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        Err(ConfigError::Invalid(format!(
+            "{name} must be finite and > 0, got {v}"
+        )))
+    }
+}
+fn nonneg(name: &str, v: f64) -> Result<(), ConfigError> {
+    if v.is_finite() && v >= 0.0 {
+        Ok(())
+    } else {
+        Err(ConfigError::Invalid(format!(
+            "{name} must be finite and ≥ 0, got {v}"
+        )))
+    }
+}
+
+impl ControllerConfig {
+    /// Parse (missing fields take their defaults; unknown fields are an error) and validate.
+    pub fn from_toml_str(s: &str) -> Result<Self, ConfigError> {
+        let c: Self = toml::from_str(s).map_err(|e| ConfigError::Parse(e.to_string()))?;
+        c.validate()?;
+        Ok(c)
+    }
+
+    /// Check every value's range.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        pos("dt", self.dt)?;
+        pos("dt_max", self.dt_max)?;
+        if !self.robot.is_valid() {
+            return Err(ConfigError::Invalid("robot parameters not physical".into()));
+        }
+        let k = &self.kinematic;
+        nonneg("kinematic.k1", k.k1)?;
+        nonneg("kinematic.k2", k.k2)?;
+        nonneg("kinematic.k3", k.k3)?;
+        let o = &self.observer;
+        nonneg("observer.l_lin", o.l_lin)?;
+        pos("observer.l0", o.l0)?;
+        pos("observer.kappa", o.kappa)?;
+        pos("observer.k_layer", o.k_layer)?;
+        pos("observer.omega_tau_s", o.omega_tau_s)?;
+        nonneg("observer.omega_min", o.omega_min)?;
+        if !(o.i_max.is_finite() && (0.0..1.0).contains(&o.i_max)) {
+            return Err(ConfigError::Invalid(
+                "observer.i_max must be in [0, 1)".into(),
+            ));
+        }
+        if (o.k_layer + o.l_lin) * self.dt >= 2.0 {
+            return Err(ConfigError::Invalid(format!(
+                "observer (k_layer + l_lin)·dt = {} ≥ 2: the discrete observer would diverge",
+                (o.k_layer + o.l_lin) * self.dt
+            )));
+        }
+        self.fwnn.validate().map_err(ConfigError::Invalid)?;
+        let r = &self.robust;
+        pos("robust.chi", r.chi)?;
+        nonneg("robust.k", r.k)?;
+        pos("robust.phi_s", r.phi_s)?;
+        nonneg("robust.n", r.n)?;
+        nonneg("robust.lambda", r.lambda)?;
+        pos("robust.e_i_max", r.e_i_max)?;
+        let a = &self.asmc;
+        nonneg("asmc.k_d", a.k_d)?;
+        nonneg("asmc.k0", a.k0)?;
+        nonneg("asmc.gamma", a.gamma)?;
+        nonneg("asmc.k_max", a.k_max)?;
+        nonneg("asmc.leakage", a.leakage)?;
+        pos("asmc.phi", a.phi)?;
+        let e = &self.estimator;
+        nonneg("estimator.k_theta", e.k_theta)?;
+        nonneg("estimator.k_pos", e.k_pos)?;
+        nonneg("estimator.k_v", e.k_v)?;
+        if let Some(t) = self.torque_limit {
+            pos("torque_limit", t)?;
+        }
+        if let Some(v) = self.speed_limit {
+            pos("speed_limit", v)?;
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,156 @@
+//! State estimation for noisy, possibly missing sensor signals (not in the paper, which assumes
+//! perfect measurements).
+//!
+//! Complementary filters whose prediction uses the fast, slip-free rate sensors and whose
+//! correction uses the slow absolute ones, so they are exact (to O(dt³)) on noise-free data and
+//! strongly attenuate pose noise:
+//! - heading θ̂: predict with the IMU yaw rate (trapezoid), correct with k_θ (θ_m − θ̂) [1/s];
+//! - position p̂: predict with v̂ [cos θ̂, sin θ̂] (trapezoid), correct with k_p (p_m − p̂) [1/s];
+//! - ground speed v̂: optional first-order low-pass of the measured v with bandwidth k_v [1/s];
+//!   off by default (k_v = 0): v feeds the slip observer, whose η̂ closes the fast (~500 rad/s)
+//!   translational velocity loop, and a 200 rad/s low-pass there made that loop oscillate as
+//!   soon as the observer's estimate was active (measured: paper-circle-slip went unstable);
+//! - encoders ω: passed through (held when missing).
+//!
+//! A signal whose validity bit is clear (or that is not finite) is ignored: the filter predicts
+//! from the last values. With `enabled = false` the raw measurements are used (held when
+//! missing). The noise-equivalent bandwidths were chosen for the `lab` profile
+//! (σ_pose 1 mm, σ_θ 1 mrad, σ_v 5 mm/s at 1 kHz): white noise of variance σ² through a
+//! first-order filter of gain k·dt keeps a variance ≈ σ² k dt/2.
+
+use crate::kinematic::wrap_angle;
+use nalgebra::Vector2;
+use serde::{Deserialize, Serialize};
+use wmr_protocol::{sensor_valid, SensorSample};
+
+/// Estimator gains.
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq)]
+#[serde(default, deny_unknown_fields)]
+pub struct EstimatorConfig {
+    /// Use the filters (false: raw measurements).
+    pub enabled: bool,
+    /// Heading correction gain k_θ [1/s].
+    pub k_theta: f64,
+    /// Position correction gain k_p [1/s].
+    pub k_pos: f64,
+    /// Ground-speed low-pass bandwidth k_v [1/s] (0 or k_v·dt ≥ 1: no filtering).
+    pub k_v: f64,
+}
+
+impl Default for EstimatorConfig {
+    fn default() -> Self {
+        Self {
+            enabled: true,
+            k_theta: 5.0,
+            k_pos: 5.0,
+            k_v: 0.0,
+        }
+    }
+}
+
+/// Estimated state used by the control law.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct EstState {
+    /// Position x [m].
+    pub x: f64,
+    /// Position y [m].
+    pub y: f64,
+    /// Heading θ [rad] (continuous winding).
+    pub theta: f64,
+    /// Ground speed v [m/s].
+    pub v: f64,
+    /// Yaw rate θ̇ [rad/s].
+    pub w: f64,
+    /// Encoder speeds ω [rad/s].
+    pub omega: Vector2<f64>,
+}
+
+/// Estimator state.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Estimator {
+    init_pose: bool,
+    st: EstState,
+}
+
+fn ok(valid: u32, bit: u32, vals: &[f64]) -> bool {
+    valid & bit != 0 && vals.iter().all(|v| v.is_finite())
+}
+
+impl Estimator {
+    /// Fresh estimator.
+    pub fn new() -> Self {
+        Self::default()
+    }
+    /// Forget all state.
+    pub fn reset(&mut self) {
+        *self = Self::default();
+    }
+    /// Current estimate.
+    pub fn state(&self) -> &EstState {
+        &self.st
+    }
+    /// All state finite.
+    pub fn is_finite(&self) -> bool {
+        let s = &self.st;
+        [s.x, s.y, s.theta, s.v, s.w, s.omega.x, s.omega.y]
+            .iter()
+            .all(|v| v.is_finite())
+    }
+
+    /// Fold in one sample taken `dt` [s] after the previous one.
+    pub fn update(&mut self, cfg: &EstimatorConfig, m: &SensorSample, dt: f64) -> EstState {
+        let v = m.valid;
+        let prev = self.st;
+        if ok(v, sensor_valid::ENCODERS, &[m.omega_l, m.omega_r]) {
+            self.st.omega = Vector2::new(m.omega_l, m.omega_r);
+        }
+        if ok(v, sensor_valid::YAW_RATE, &[m.yaw_rate]) {
+            self.st.w = m.yaw_rate;
+        }
+        if ok(v, sensor_valid::GROUND_SPEED, &[m.v]) {
+            let a = if cfg.enabled && self.init_pose && cfg.k_v > 0.0 {
+                (cfg.k_v * dt).min(1.0)
+            } else {
+                1.0
+            };
+            self.st.v += a * (m.v - self.st.v);
+        }
+        let pos_ok = ok(v, sensor_valid::POSITION, &[m.x, m.y]);
+        let head_ok = ok(v, sensor_valid::HEADING, &[m.theta]);
+        if !self.init_pose {
+            if pos_ok {
+                self.st.x = m.x;
+                self.st.y = m.y;
+            }
+            if head_ok {
+                self.st.theta = m.theta;
+            }
+            self.init_pose = pos_ok && head_ok;
+            return self.st;
+        }
+        // Predict (trapezoid on the rates).
+        let theta_pred = prev.theta + 0.5 * dt * (prev.w + self.st.w);
+        let (s0, c0) = prev.theta.sin_cos();
+        let (s1, c1) = theta_pred.sin_cos();
+        let x_pred = prev.x + 0.5 * dt * (prev.v * c0 + self.st.v * c1);
+        let y_pred = prev.y + 0.5 * dt * (prev.v * s0 + self.st.v * s1);
+        let (kt, kp) = if cfg.enabled {
+            ((cfg.k_theta * dt).min(1.0), (cfg.k_pos * dt).min(1.0))
+        } else {
+            (1.0, 1.0)
+        };
+        self.st.theta = if head_ok {
+            theta_pred + kt * wrap_angle(m.theta - theta_pred)
+        } else {
+            theta_pred
+        };
+        if pos_ok {
+            self.st.x = x_pred + kp * (m.x - x_pred);
+            self.st.y = y_pred + kp * (m.y - y_pred);
+        } else {
+            self.st.x = x_pred;
+            self.st.y = y_pred;
+        }
+        self.st
+    }
+}

@@ -1,0 +1,173 @@
+//! Kinematic auxiliary controller (paper eq 28–33) and the wheel conversion (eq 34).
+//!
+//! Tracking error in the robot frame (eq 28), Δ = reference − actual:
+//! x_e = cos θ Δx + sin θ Δy [m], y_e = −sin θ Δx + cos θ Δy [m], θ_e = wrap(θ_r − θ) [rad].
+//! Its derivative (eq 29, corrected): ẋ_e = θ̇ y_e − v + v_r cos θ_e, ẏ_e = −θ̇ x_e + v_r sin θ_e,
+//! θ̇_e = w_r − θ̇. Auxiliary velocity (eq 30, Kanayama):
+//! v_c = v_r cos θ_e + k1 x_e [m/s], w_c = w_r + k2 v_r y_e + k3 v_r sin θ_e [rad/s],
+//! with V = ½x_e² + ½y_e² + (1 − cos θ_e)/k2 and V̇ = −k1 x_e² − (k3/k2) v_r sin²θ_e (eq 33 lacks
+//! the v_r). Wheel conversion (eq 34 lacks the 1/r): η_d = [(v_c − b w_c)/r, (v_c + b w_c)/r].
+
+use crate::params::RobotParams;
+use nalgebra::Vector2;
+use serde::{Deserialize, Serialize};
+use wmr_protocol::ReferenceSample;
+
+/// Gains of the kinematic auxiliary controller (eq 30).
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq)]
+#[serde(default, deny_unknown_fields)]
+pub struct KinematicConfig {
+    /// k1 [1/s] on the longitudinal error x_e.
+    pub k1: f64,
+    /// k2 [rad/m²]: w_c gain on v_r y_e.
+    pub k2: f64,
+    /// k3 [1/m]: w_c gain on v_r sin θ_e.
+    pub k3: f64,
+}
+
+impl Default for KinematicConfig {
+    fn default() -> Self {
+        Self {
+            k1: 50.0,
+            k2: 50.0,
+            k3: 50.0,
+        }
+    }
+}
+
+/// Wrap an angle to (−π, π] [rad].
+pub fn wrap_angle(a: f64) -> f64 {
+    let tau = 2.0 * std::f64::consts::PI;
+    let mut w = a - tau * (a / tau).round();
+    if w <= -std::f64::consts::PI {
+        w += tau;
+    } else if w > std::f64::consts::PI {
+        w -= tau;
+    }
+    w
+}
+
+/// Tracking error (x_e [m], y_e [m], θ_e [rad]) of pose (x, y, θ) against the reference (eq 28).
+pub fn tracking_error(x: f64, y: f64, theta: f64, r: &ReferenceSample) -> (f64, f64, f64) {
+    let dx = r.x_r - x;
+    let dy = r.y_r - y;
+    let (s, c) = theta.sin_cos();
+    (
+        c * dx + s * dy,
+        -s * dx + c * dy,
+        wrap_angle(r.theta_r - theta),
+    )
+}
+
+/// Output of the kinematic loop: desired wheel speeds and their time derivative.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct KinematicOutput {
+    /// Commanded body speed v_c [m/s] (after limits).
+    pub v_c: f64,
+    /// Commanded yaw rate w_c [rad/s] (after limits).
+    pub w_c: f64,
+    /// Desired ground-referred wheel speeds η_d [rad/s].
+    pub eta_d: Vector2<f64>,
+    /// Time derivative η̇_d [rad/s²], analytic from eq 29 (zero while a limit is active).
+    pub eta_d_dot: Vector2<f64>,
+    /// True if the speed limit clipped the command.
+    pub limited: bool,
+}
+
+/// Eq 30 + eq 34 with analytic derivative, given errors and the current body speeds v [m/s],
+/// w [rad/s]. `speed_limit` [m/s] bounds |v_c| and every wheel's ground speed |r η_d|.
+pub fn auxiliary(
+    k: &KinematicConfig,
+    p: &RobotParams,
+    err: (f64, f64, f64),
+    v: f64,
+    w: f64,
+    r: &ReferenceSample,
+    speed_limit: Option<f64>,
+) -> KinematicOutput {
+    let (x_e, y_e, th_e) = err;
+    let (s, c) = th_e.sin_cos();
+    let v_c = r.v_r * c + k.k1 * x_e;
+    let w_c = r.w_r + k.k2 * r.v_r * y_e + k.k3 * r.v_r * s;
+    // Error dynamics (eq 29, corrected).
+    let xe_dot = w * y_e - v + r.v_r * c;
+    let ye_dot = -w * x_e + r.v_r * s;
+    let the_dot = r.w_r - w;
+    let vc_dot = r.v_r_dot * c - r.v_r * s * the_dot + k.k1 * xe_dot;
+    let wc_dot = r.w_r_dot
+        + k.k2 * (r.v_r_dot * y_e + r.v_r * ye_dot)
+        + k.k3 * (r.v_r_dot * s + r.v_r * c * the_dot);
+    let mut eta_d = p.wheel_speeds(v_c, w_c);
+    let mut eta_d_dot = p.wheel_speeds(vc_dot, wc_dot);
+    let mut out_v = v_c;
+    let mut out_w = w_c;
+    let mut limited = false;
+    if let Some(vmax) = speed_limit {
+        // Scale uniformly (keeps the commanded curvature) so that |v_c| ≤ vmax and |r η_d| ≤ vmax.
+        let peak = (p.r * eta_d.x.abs())
+            .max(p.r * eta_d.y.abs())
+            .max(v_c.abs());
+        if peak > vmax && vmax > 0.0 {
+            let k = vmax / peak;
+            eta_d *= k;
+            out_v *= k;
+            out_w *= k;
+            eta_d_dot = Vector2::zeros();
+            limited = true;
+        }
+    }
+    KinematicOutput {
+        v_c: out_v,
+        w_c: out_w,
+        eta_d,
+        eta_d_dot,
+        limited,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    #[test]
+    fn wrap() {
+        assert!((wrap_angle(3.0 * std::f64::consts::PI) - std::f64::consts::PI).abs() < 1e-12);
+        assert!((wrap_angle(-0.1) + 0.1).abs() < 1e-15);
+        assert!((wrap_angle(7.0) - (7.0 - 2.0 * std::f64::consts::PI)).abs() < 1e-12);
+    }
+    #[test]
+    fn derivative_matches_finite_difference() {
+        // Integrate the true pose for a small step and compare η_d change with η̇_d.
+        let k = KinematicConfig::default();
+        let p = RobotParams::default();
+        let (v, w) = (0.9, 1.2);
+        let mk = |t: f64| ReferenceSample {
+            x_r: t.cos(),
+            y_r: t.sin(),
+            theta_r: t + std::f64::consts::FRAC_PI_2,
+            v_r: 1.0,
+            w_r: 1.0,
+            ..Default::default()
+        };
+        let pose = |t: f64| {
+            let th = 1.5 + w * t;
+            (
+                0.95 + (v / w) * (th.sin() - 1.5f64.sin()),
+                0.02 - (v / w) * (th.cos() - 1.5f64.cos()),
+                th,
+            )
+        };
+        let h = 1e-6;
+        let at = |t: f64| {
+            let (x, y, th) = pose(t);
+            let r = mk(t);
+            auxiliary(&k, &p, tracking_error(x, y, th, &r), v, w, &r, None)
+        };
+        let a = at(0.3);
+        let d = (at(0.3 + h).eta_d - at(0.3 - h).eta_d) / (2.0 * h);
+        assert!(
+            (d - a.eta_d_dot).norm() < 1e-4 * (1.0 + d.norm()),
+            "{d} vs {}",
+            a.eta_d_dot
+        );
+    }
+}

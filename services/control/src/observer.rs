@@ -1,0 +1,207 @@
+//! Sliding-mode slip observer with the sine saturation (paper eq 13–27, corrected).
+//!
+//! Heading kinematics: θ̇ = 2v/l − 2r η_l/l = −2v/l + 2r η_r/l, η_k = (1 − i_k) ω_k (eq 13 with the
+//! right-wheel sign fixed; eq 14 defines rates, not angles). Two virtual headings:
+//! θ̂₁' = 2v/l + ν₁, θ̂₂' = −2v/l + ν₂, s_j = θ − θ̂_j, ν_j = L_j sat(s_j, Δ_j) + L s_j (eq 15).
+//! Then ṡ₁ = −2r η_l/l − ν₁ and ṡ₂ = 2r η_r/l − ν₂, so on the sliding surface the equivalent
+//! injections give ĝ_l = −(l/2r) ν₁ ≈ η_l and ĝ_r = +(l/2r) ν₂ ≈ η_r, and
+//! î_k = 1 − ĝ_k/ω_k (eq 18 with the sign of the L s term fixed), clipped to [0, i_max] and held
+//! while |ω_k| is too small to divide by.
+//!
+//! Sliding condition (eq 24/27): L_j > (2r/l)|η_j|. Gains are scheduled with a low-passed
+//! encoder speed ω̄_j (ω ≥ η under traction slip): L_j = L₀ + κ (2r/l) ω̄_j. The boundary
+//! layer scales with it, Δ_j = π L_j/(2 k_layer), so that the in-layer linear gain
+//! L_j π/(2Δ_j) = k_layer [1/s] is the same at every speed (a fixed Δ would make the discrete
+//! observer unstable at high speed and sluggish at low speed).
+
+use crate::params::RobotParams;
+use nalgebra::Vector2;
+use serde::{Deserialize, Serialize};
+use std::f64::consts::FRAC_PI_2;
+
+/// Sine saturation (eq 19 with λ = π/(2Δ)): sgn(s) for |s| ≥ Δ, sin(π s/(2Δ)) inside.
+///
+/// The paper's λ = 2/(πΔ) gives sin(2/π) ≈ 0.59 at s = Δ⁻, a jump to 1; λ = π/(2Δ) is continuous
+/// with a continuous first derivative (zero slope at ±Δ). Δ ≤ 0 degenerates to sgn.
+#[inline]
+pub fn sine_sat(s: f64, delta: f64) -> f64 {
+    if delta <= 0.0 || s.abs() >= delta {
+        if s > 0.0 {
+            1.0
+        } else if s < 0.0 {
+            -1.0
+        } else {
+            0.0
+        }
+    } else {
+        (FRAC_PI_2 * s / delta).sin()
+    }
+}
+
+/// Observer gains.
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq)]
+#[serde(default, deny_unknown_fields)]
+pub struct ObserverConfig {
+    /// Linear gain L [1/s] of eq 15.
+    pub l_lin: f64,
+    /// Speed-independent part L₀ of the switching gain [rad/s].
+    pub l0: f64,
+    /// Margin κ [1] on the sliding condition L_j > (2r/l)|η_j|.
+    pub kappa: f64,
+    /// In-layer linear gain k_layer = L_j π/(2Δ_j) [1/s]; k_layer·dt must stay well below 2.
+    pub k_layer: f64,
+    /// Time constant of the low-passed |ω_j| used for the schedule [s].
+    pub omega_tau_s: f64,
+    /// Below this |ω_k| [rad/s] î_k is held (flag HELD_*).
+    pub omega_min: f64,
+    /// Upper clip of î [1].
+    pub i_max: f64,
+}
+
+impl Default for ObserverConfig {
+    fn default() -> Self {
+        Self {
+            l_lin: 5.0,
+            l0: 1.0,
+            kappa: 1.5,
+            k_layer: 400.0,
+            omega_tau_s: 0.2,
+            omega_min: 0.5,
+            i_max: 0.95,
+        }
+    }
+}
+
+/// Output of one observer step.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct ObserverOutput {
+    /// Slip estimate î [1], [left, right].
+    pub i_hat: Vector2<f64>,
+    /// Ground-referred wheel speed estimate η̂ = (1 − î) ω [rad/s].
+    pub eta_hat: Vector2<f64>,
+    /// Sliding variables s₁, s₂ [rad].
+    pub s: Vector2<f64>,
+    /// `wmr_protocol::slip_flags` bits.
+    pub flags: u32,
+}
+
+/// Sliding-mode slip observer state.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct SlipObserver {
+    init: bool,
+    theta_hat: Vector2<f64>,
+    omega_bar: Vector2<f64>,
+    i_hat: Vector2<f64>,
+}
+
+impl SlipObserver {
+    /// Fresh observer (initialised on the first update).
+    pub fn new() -> Self {
+        Self::default()
+    }
+    /// Forget the dynamic state.
+    pub fn reset(&mut self) {
+        *self = Self::default();
+    }
+    /// All state finite.
+    pub fn is_finite(&self) -> bool {
+        self.theta_hat
+            .iter()
+            .chain(self.omega_bar.iter())
+            .chain(self.i_hat.iter())
+            .all(|v| v.is_finite())
+    }
+
+    fn gains(cfg: &ObserverConfig, p: &RobotParams, omega_bar: f64) -> (f64, f64) {
+        let l = p.track();
+        let big_l = cfg.l0 + cfg.kappa * (2.0 * p.r / l) * omega_bar;
+        let delta = std::f64::consts::PI * big_l / (2.0 * cfg.k_layer.max(1e-9));
+        (big_l, delta)
+    }
+
+    fn injection(cfg: &ObserverConfig, big_l: f64, delta: f64, s: f64) -> f64 {
+        big_l * sine_sat(s, delta) + cfg.l_lin * s
+    }
+
+    /// s such that the injection equals `nu` (monotone; bisection), for a bump-free start.
+    fn inverse_injection(cfg: &ObserverConfig, big_l: f64, delta: f64, nu: f64) -> f64 {
+        let (mut lo, mut hi) = (-1.0e3, 1.0e3);
+        for _ in 0..80 {
+            let mid = 0.5 * (lo + hi);
+            if Self::injection(cfg, big_l, delta, mid) < nu {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        0.5 * (lo + hi)
+    }
+
+    /// One step: heading θ [rad], ground speed v [m/s], encoder speeds ω [rad/s], period dt [s].
+    pub fn update(
+        &mut self,
+        cfg: &ObserverConfig,
+        p: &RobotParams,
+        theta: f64,
+        v: f64,
+        omega: Vector2<f64>,
+        dt: f64,
+    ) -> ObserverOutput {
+        let l = p.track();
+        let g = l / (2.0 * p.r);
+        if !self.init {
+            // Start on the sliding surface assuming no slip: ν₁ = −(2r/l)ω_l, ν₂ = (2r/l)ω_r.
+            self.omega_bar = omega.abs();
+            for j in 0..2 {
+                let (big_l, delta) = Self::gains(cfg, p, self.omega_bar[j]);
+                let nu = if j == 0 { -omega[0] / g } else { omega[1] / g };
+                let s = Self::inverse_injection(cfg, big_l, delta, nu);
+                self.theta_hat[j] = theta - s;
+            }
+            self.i_hat = Vector2::zeros();
+            self.init = true;
+        }
+        let alpha = (dt / cfg.omega_tau_s.max(dt)).min(1.0);
+        let mut out = ObserverOutput::default();
+        let mut nu = Vector2::zeros();
+        for j in 0..2 {
+            self.omega_bar[j] += alpha * (omega[j].abs() - self.omega_bar[j]);
+            let (big_l, delta) = Self::gains(cfg, p, self.omega_bar[j]);
+            let s = crate::kinematic::wrap_angle(theta - self.theta_hat[j]);
+            out.s[j] = s;
+            nu[j] = Self::injection(cfg, big_l, delta, s);
+        }
+        let g_hat = Vector2::new(-g * nu[0], g * nu[1]);
+        self.theta_hat[0] += dt * (2.0 * v / l + nu[0]);
+        self.theta_hat[1] += dt * (-2.0 * v / l + nu[1]);
+        for j in 0..2 {
+            if omega[j].abs() > cfg.omega_min {
+                self.i_hat[j] = (1.0 - g_hat[j] / omega[j]).clamp(0.0, cfg.i_max);
+            } else {
+                out.flags |= if j == 0 {
+                    wmr_protocol::slip_flags::HELD_LEFT
+                } else {
+                    wmr_protocol::slip_flags::HELD_RIGHT
+                };
+            }
+        }
+        out.i_hat = self.i_hat;
+        out.eta_hat = Vector2::new(
+            (1.0 - self.i_hat[0]) * omega[0],
+            (1.0 - self.i_hat[1]) * omega[1],
+        );
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    #[test]
+    fn sat_basic() {
+        assert_eq!(sine_sat(2.0, 1.0), 1.0);
+        assert_eq!(sine_sat(-2.0, 1.0), -1.0);
+        assert_eq!(sine_sat(0.0, 1.0), 0.0);
+        assert!((sine_sat(0.5, 1.0) - (std::f64::consts::FRAC_PI_4).sin()).abs() < 1e-15);
+    }
+}

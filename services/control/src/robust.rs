@@ -1,0 +1,55 @@
+//! H∞ robust control law (paper eq 51, corrected) on the dynamic loop (eq 35–37, corrected).
+//!
+//! The printed surface s = ė + Λe with e a velocity error contains the acceleration, which τ
+//! sets directly (an algebraic loop). Consistent form: e = η_d − η̂ [rad/s], e_I = ∫e dt [rad],
+//! s = e + Λ e_I [rad/s]. Then M̄ ṡ = −C̄ s − τ + u(x) + τ_d with
+//! u = M̄(η̇_d + Λ e) + C̄(η_d + Λ e_I) (the FWNN's target), and the law
+//! τ = û + K sat(s, φ_s) + N e_I + s/(2χ²) [N·m] (eq 51: Ŵᵀû is Ŵᵀφ̂ = û; χ > 0, not χ < 0;
+//! the continuous sine saturation replaces sgn so that K does not chatter by ±K).
+//!
+//! Sampling: with a zero-order hold at T_s the translational mode (eigenvalue λ_min(M̄) ≈ 0.0166
+//! kg·m²) of the loop s/(2χ²) has the discrete pole 1 − T_s/(2χ² λ_min), so it needs
+//! T_s/(2χ² λ_min) < 2, i.e. χ > √(T_s/(4 λ_min)) ≈ 0.123 at 1 kHz. The paper's χ = 0.01 needs
+//! T_s < 6.6 µs. Anti-windup: e_I is not integrated on a wheel whose torque saturates in the
+//! direction the error would push it, and |e_I| ≤ `e_i_max`.
+
+use serde::{Deserialize, Serialize};
+
+/// Gains of the robust law and the sliding surface.
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq)]
+#[serde(default, deny_unknown_fields)]
+pub struct RobustConfig {
+    /// Attenuation level χ [√(rad/s / N·m)·…]: gain 1/(2χ²) [N·m/(rad/s)] on s.
+    pub chi: f64,
+    /// Switching gain K [N·m].
+    pub k: f64,
+    /// Boundary layer φ_s of sat(s, φ_s) [rad/s].
+    pub phi_s: f64,
+    /// Integral gain N [N·m/rad] on e_I.
+    pub n: f64,
+    /// Surface slope Λ [1/s].
+    pub lambda: f64,
+    /// Anti-windup clamp |e_I| ≤ e_i_max [rad].
+    pub e_i_max: f64,
+    /// Add the nominal-model term M̄(η̇_d + Λe) + C̄(η_d + Λe_I) (not in the paper; ablation).
+    pub model_feedforward: bool,
+}
+
+impl Default for RobustConfig {
+    fn default() -> Self {
+        Self {
+            chi: 0.3,
+            k: 1.0,
+            phi_s: 0.5,
+            n: 1.0,
+            lambda: 10.0,
+            e_i_max: 5.0,
+            model_feedforward: false,
+        }
+    }
+}
+
+/// The minimum χ for which s/(2χ²) is stable at period `ts` [s] on inertia `lambda_min`.
+pub fn chi_min(ts: f64, lambda_min: f64) -> f64 {
+    (ts / (4.0 * lambda_min)).sqrt()
+}
