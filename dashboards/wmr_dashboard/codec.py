@@ -45,24 +45,34 @@ def peek_header(payload: bytes) -> MessageKind:
         raise errors.UnknownKind(kind) from None
 
 
+def _layouts() -> dict[MessageKind, tuple]:
+    """Per kind: (class, body struct, [(field index, enum class)], is ControllerStatus)."""
+    out = {}
+    for kind, cls in MESSAGE_TYPES.items():
+        names = [f.name for f in fields(cls)]  # type: ignore[arg-type]
+        enums = [(names.index(n), e) for n, e in ENUM_FIELDS.get(cls, {}).items()]
+        out[kind] = (cls, struct.Struct(cls.FORMAT), enums, cls is ControllerStatus)
+    return out
+
+
+_LAYOUTS = _layouts()
+
+
 def decode(payload: bytes, expected: type[Message] | None = None) -> Message:
     """Decodes one payload; with `expected`, it must be a message of that type."""
-    payload = bytes(payload)
     kind = peek_header(payload)
-    cls = MESSAGE_TYPES[kind]
+    cls, body, enums, nested = _LAYOUTS[kind]
     if expected is not None and cls is not expected:
         raise errors.WrongKind(expected.KIND.name, kind.name)
-    need = HEADER_LEN + cls.body_len()
+    need = HEADER_LEN + body.size
     if len(payload) < need:
         raise errors.Truncated(len(payload), need)
     if len(payload) > need:
         raise errors.TrailingBytes(len(payload), need, kind.name)
-    values = list(struct.unpack_from(cls.FORMAT, payload, HEADER_LEN))
-    if cls is ControllerStatus:
-        values = values[:-_N_COUNTERS] + [MessageCounters(*values[-_N_COUNTERS:])]
-    names = [f.name for f in fields(cls)]  # type: ignore[arg-type]
-    for name, enum_cls in ENUM_FIELDS.get(cls, {}).items():
-        i = names.index(name)
+    values = list(body.unpack_from(payload, HEADER_LEN))
+    if nested:
+        values[-_N_COUNTERS:] = [MessageCounters(*values[-_N_COUNTERS:])]
+    for i, enum_cls in enums:
         try:
             values[i] = enum_cls(values[i])
         except ValueError:

@@ -1,0 +1,98 @@
+"""The `wmr-dashboard` command.
+
+    wmr-dashboard [live] (--spawn | --connect URL | --save FILE.rrd)... [--robot ID]...
+                  [--zenoh-connect EP]... [--zenoh-config FILE] [--duration S] [--idle-exit S]
+    wmr-dashboard figures RUN.csv|RUN.rrd... [--label NAME]... [--out DIR]
+    wmr-dashboard screenshot FILE.rrd [--out PNG] [--size WxH]
+
+`live` (the default) subscribes to `wmr/<robot>/**` (every robot without `--robot`) and logs
+to Rerun; on exit it prints a JSON summary (samples per series) as its last stdout line.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from . import keys
+
+
+def _live(argv: list[str]) -> int:
+    p = argparse.ArgumentParser(prog="wmr-dashboard", description="Watch wmr-slip robots live in Rerun.")
+    p.add_argument("--spawn", action="store_true", help="open a Rerun viewer and stream to it")
+    p.add_argument("--connect", metavar="URL", help="stream to a running viewer, e.g. rerun+http://127.0.0.1:9876/proxy")
+    p.add_argument("--save", metavar="FILE.rrd", type=Path, help="record to a file (no viewer needed)")
+    p.add_argument("--robot", action="append", metavar="ID", help="robot id to watch (repeatable; default: all)")
+    p.add_argument("--zenoh-connect", action="append", metavar="EP",
+                   help="Zenoh endpoint to connect to (repeatable; default tcp/127.0.0.1:7447)")
+    p.add_argument("--zenoh-config", type=Path, metavar="FILE", help="Zenoh JSON5 config file")
+    p.add_argument("--duration", type=float, metavar="S", help="stop after S seconds")
+    p.add_argument("--idle-exit", type=float, metavar="S",
+                   help="stop once the robots have been silent for S seconds (after sending something)")
+    p.add_argument("--flush", type=float, default=0.05, metavar="S", help="log batch period [s]")
+    a = p.parse_args(argv)
+    if not (a.spawn or a.connect or a.save):
+        p.error("choose at least one of --spawn, --connect URL, --save FILE.rrd")
+    for r in a.robot or []:
+        try:
+            keys.check_robot_id(r)
+        except ValueError as e:
+            p.error(str(e))
+
+    from .blueprint import dashboard_blueprint
+    from .subscriber import LiveDashboard, Options
+    from .viewer import open_recording
+
+    rec = open_recording(save=a.save, spawn=a.spawn, connect=a.connect,
+                         blueprint=dashboard_blueprint(a.robot or []))
+    dash = LiveDashboard(rec, Options(robots=a.robot, connect=a.zenoh_connect, zenoh_config=a.zenoh_config,
+                                      flush_s=a.flush, duration_s=a.duration, idle_exit_s=a.idle_exit))
+    summary = dash.run()
+    rec.disconnect()
+    print(json.dumps(summary), flush=True)
+    return 0
+
+
+def _figures(argv: list[str]) -> int:
+    p = argparse.ArgumentParser(prog="wmr-dashboard figures",
+                                description="Paper-style PNG figures from CSV runs or .rrd recordings.")
+    p.add_argument("runs", nargs="+", type=Path, help="CSV (wmr-plant/wmr-eval --csv) or .rrd files")
+    p.add_argument("--label", action="append", help="legend label per run, in order (default: file name)")
+    p.add_argument("--out", type=Path, default=Path("figures"), help="output directory")
+    a = p.parse_args(argv)
+    from .figures import make_figures
+    from .series import load
+
+    labels = a.label or []
+    runs = [load(f, labels[i] if i < len(labels) else None) for i, f in enumerate(a.runs)]
+    for f in make_figures(runs, a.out):
+        print(f)
+    return 0
+
+
+def _screenshot(argv: list[str]) -> int:
+    p = argparse.ArgumentParser(prog="wmr-dashboard screenshot",
+                                description="Render a recording in the headless Rerun viewer.")
+    p.add_argument("rrd", type=Path)
+    p.add_argument("--out", type=Path, default=Path("screenshot.png"))
+    p.add_argument("--size", default="1600x900")
+    a = p.parse_args(argv)
+    from .screenshot import is_blank, screenshot
+
+    out = screenshot(a.rrd, a.out, a.size)
+    print(out)
+    return 1 if is_blank(out) else 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    commands = {"live": _live, "figures": _figures, "screenshot": _screenshot}
+    if argv and argv[0] in commands:
+        return commands[argv[0]](argv[1:])
+    return _live(argv)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

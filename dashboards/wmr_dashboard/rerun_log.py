@@ -1,0 +1,312 @@
+"""Decoded message batches -> Rerun entities on the `sim_time` timeline.
+
+Entity layout, per robot `<r>` (all times are the plant's sample time `t_ns`):
+
+| entity                                  | archetype      | from                          |
+|-----------------------------------------|----------------|-------------------------------|
+| `/<r>/floor/map/reference`, `/actual`       | LineStrips2D   | reference / truth (or sensors)|
+| `/<r>/floor/map/measured`               | LineStrips2D   | sensors (what the controller sees) |
+| `/<r>/floor/map/robot`, `/<r>/floor/map/heading`| Points2D, Arrows2D per sample | truth (or sensors) |
+| `/<r>/errors/{x_e,y_e,theta_e}`         | Scalars        | truth vs reference, per sample|
+| `/<r>/torque/{tau_l,tau_r}`             | Scalars        | TorqueCommand                 |
+| `/<r>/slip/{i_l,i_r}` true, `{i_hat_l,i_hat_r}` estimated | Scalars | PlantTruth, SlipEstimate |
+| `/<r>/speed/{v,v_r}`, `/<r>/turn/{w,w_r}`| Scalars       | truth, reference              |
+| `/<r>/fwnn/{u_hat_l,u_hat_r}`           | Scalars        | ControllerStatus              |
+| `/<r>/status/{x_e,y_e,theta_e,s_l,s_r}` | Scalars        | ControllerStatus (controller's view) |
+| `/<r>/loop/round_trip_ms`               | Scalars        | sensor -> torque, as seen here |
+| `/<r>/loop/compute_us`                  | Scalars        | ControllerStatus.compute_ns   |
+| `/<r>/events`                           | TextLog        | mode changes, liveliness, rejected payloads |
+
+Scalar series are sent column-wise (`send_columns`), one call per series per batch.
+"""
+
+from __future__ import annotations
+
+import collections
+
+import numpy as np
+import rerun as rr
+
+from .batcher import Batch
+from .messages import ControllerMode
+from .tracking import tracking_errors
+
+TIMELINE = "sim_time"
+
+# Series name -> (legend, RGB colour). Left wheel blue, right wheel orange; truth darker.
+SERIES_STYLE = {
+    "errors/x_e": ("x_e [m]", (31, 119, 180)),
+    "errors/y_e": ("y_e [m]", (255, 127, 14)),
+    "errors/theta_e": ("θ_e [rad]", (44, 160, 44)),
+    "torque/tau_l": ("τ_l [N·m]", (31, 119, 180)),
+    "torque/tau_r": ("τ_r [N·m]", (255, 127, 14)),
+    "slip/i_l": ("i_l true", (20, 60, 140)),
+    "slip/i_r": ("i_r true", (200, 80, 0)),
+    "slip/i_hat_l": ("î_l estimated", (120, 180, 240)),
+    "slip/i_hat_r": ("î_r estimated", (255, 190, 120)),
+    "speed/v": ("v [m/s]", (31, 119, 180)),
+    "speed/v_r": ("v_r [m/s]", (150, 150, 150)),
+    "turn/w": ("w [rad/s]", (31, 119, 180)),
+    "turn/w_r": ("w_r [rad/s]", (150, 150, 150)),
+    "fwnn/u_hat_l": ("û_l [N·m]", (31, 119, 180)),
+    "fwnn/u_hat_r": ("û_r [N·m]", (255, 127, 14)),
+    "status/x_e": ("x_e (controller) [m]", (31, 119, 180)),
+    "status/y_e": ("y_e (controller) [m]", (255, 127, 14)),
+    "status/theta_e": ("θ_e (controller) [rad]", (44, 160, 44)),
+    "status/s_l": ("s_l [rad/s]", (148, 103, 189)),
+    "status/s_r": ("s_r [rad/s]", (140, 86, 75)),
+    "loop/round_trip_ms": ("sensor→torque round trip [ms]", (214, 39, 40)),
+    "loop/compute_us": ("controller step [µs]", (148, 103, 189)),
+}
+REFERENCE_COLOR = (150, 150, 150)
+ACTUAL_COLOR = (31, 119, 180)
+MEASURED_COLOR = (44, 160, 44)
+ROBOT_COLOR = (214, 39, 40)
+# Sensor samples seen without any plant truth before the measured pose stands in for it.
+NO_TRUTH_AFTER = 200
+
+
+def time_column(t_ns) -> rr.TimeColumn:
+    """A `sim_time` index column from plant times in nanoseconds (exact, no float rounding)."""
+    return rr.TimeColumn(TIMELINE, duration=np.asarray(t_ns, dtype=np.int64).astype("timedelta64[ns]"))
+
+
+class Trail:
+    """A path kept to at most `max_points` points by doubling its stride when full."""
+
+    def __init__(self, max_points: int = 4000) -> None:
+        self.max_points, self.stride, self._n = max_points, 1, 0
+        self.points: list[tuple[float, float]] = []
+        self.last: tuple[float, float] | None = None
+
+    def extend(self, xs, ys) -> None:
+        for x, y in zip(xs, ys):
+            if self._n % self.stride == 0:
+                self.points.append((float(x), float(y)))
+                if len(self.points) > self.max_points:
+                    self.points = self.points[::2]
+                    self.stride *= 2
+            self._n += 1
+            self.last = (float(x), float(y))
+
+    def strip(self) -> np.ndarray:
+        pts = list(self.points)
+        if self.last is not None and (not pts or pts[-1] != self.last):
+            pts.append(self.last)
+        return np.asarray(pts, dtype=float).reshape(-1, 2)
+
+
+class RobotLogger:
+    """Logs one robot's batches to a recording stream, keeping what spans batches."""
+
+    def __init__(self, rec: rr.RecordingStream, robot: str) -> None:
+        self.rec, self.robot = rec, robot
+        self.reference_trail, self.actual_trail, self.measured_trail = Trail(), Trail(), Trail()
+        self.has_truth = False
+        self.styled: set[str] = set()
+        self.last_t_ns = 0
+        self.torque_mode: ControllerMode | None = None
+        self.status_mode: tuple | None = None
+        self.rejected: collections.Counter = collections.Counter()
+        self._sensor_arrival: dict[int, int] = {}  # seq -> arrival_ns
+        self._refs: dict[int, tuple[float, float, float]] = {}  # t_ns -> (x_r, y_r, theta_r)
+        self._unmatched_truth: list = []
+        self.counts: collections.Counter = collections.Counter()
+        # Rerun draws 2D views y-down. A half turn (on a child of the view origin, whose own
+        # transform the view would ignore) about x maps (x, y, z) to (x, -y, -z): the floor
+        # shows +y up, as on a map, while hovering still reads the true coordinates.
+        rec.log(f"/{robot}/floor/map", rr.Transform3D(rotation=rr.RotationAxisAngle(axis=[1, 0, 0], degrees=180)),
+                static=True)
+
+    # -- helpers ------------------------------------------------------------------------
+    def _path(self, leaf: str) -> str:
+        return f"/{self.robot}/{leaf}"
+
+    def scalars(self, leaf: str, t_ns, values) -> None:
+        """One scalar series, column-wise."""
+        if len(t_ns) == 0:
+            return
+        if leaf not in self.styled and leaf in SERIES_STYLE:
+            name, color = SERIES_STYLE[leaf]
+            self.rec.log(self._path(leaf), rr.SeriesLines(names=name, colors=[color]), static=True)
+            self.styled.add(leaf)
+        self.rec.send_columns(
+            self._path(leaf),
+            indexes=[time_column(t_ns)],
+            columns=rr.Scalars.columns(scalars=np.asarray(values, dtype=float)),
+        )
+        self.counts[leaf] += len(t_ns)
+
+    def event(self, t_ns: int, text: str, level: str = "INFO") -> None:
+        """A text event on `/<r>/events` at plant time `t_ns`."""
+        self.rec.set_time(TIMELINE, duration=np.timedelta64(int(t_ns), "ns"))
+        self.rec.log(self._path("events"), rr.TextLog(text, level=level))
+
+    # -- per kind -----------------------------------------------------------------------
+    def log(self, batch: Batch) -> None:
+        """Logs everything in one batch."""
+        self.has_truth = self.has_truth or bool(batch.of("PlantTruth"))
+        self._sensors(batch.of("SensorSample"))
+        self._references(batch.of("ReferenceSample"))
+        self._truth(batch.of("PlantTruth"))
+        self._torques(batch.of("TorqueCommand"))
+        self._slip(batch.of("SlipEstimate"))
+        self._status(batch.of("ControllerStatus"))
+        for err, n in batch.rejected.items():
+            self.rejected[err] += n
+            self.event(self.last_t_ns, f"{n} payload(s) rejected: {err}", "WARN")
+
+    def _sensors(self, items) -> None:
+        if not items:
+            return
+        for arrival, m in items:
+            self._sensor_arrival[m.seq] = arrival
+        if len(self._sensor_arrival) > 100_000:
+            for seq in sorted(self._sensor_arrival)[:50_000]:
+                del self._sensor_arrival[seq]
+        msgs = [m for _, m in items]
+        self.last_t_ns = max(self.last_t_ns, msgs[-1].t_ns)
+        self.counts["sensors"] += len(msgs)
+        t = [m.t_ns for m in msgs]
+        self.measured_trail.extend([m.x for m in msgs], [m.y for m in msgs])
+        self.rec.set_time(TIMELINE, duration=np.timedelta64(int(t[-1]), "ns"))
+        self.rec.log(
+            self._path("floor/map/measured"),
+            rr.LineStrips2D([self.measured_trail.strip()], colors=[MEASURED_COLOR], radii=[-1.0],
+                            labels=["measured"]),
+        )
+        if not self.has_truth and self.counts["sensors"] > NO_TRUTH_AFTER:
+            # A real base (no simulator truth): the measured pose is all there is.
+            self._pose(t, [m.x for m in msgs], [m.y for m in msgs], [m.theta for m in msgs])
+
+    def _references(self, items) -> None:
+        if not items:
+            return
+        msgs = [m for _, m in items]
+        t = [m.t_ns for m in msgs]
+        for m in msgs:
+            self._refs[m.t_ns] = (m.x_r, m.y_r, m.theta_r)
+        self.reference_trail.extend([m.x_r for m in msgs], [m.y_r for m in msgs])
+        self.rec.set_time(TIMELINE, duration=np.timedelta64(int(t[-1]), "ns"))
+        self.rec.log(
+            self._path("floor/map/reference"),
+            rr.LineStrips2D([self.reference_trail.strip()], colors=[REFERENCE_COLOR], radii=[-1.5],
+                            labels=["reference"]),
+        )
+        self.scalars("speed/v_r", t, [m.v_r for m in msgs])
+        self.scalars("turn/w_r", t, [m.w_r for m in msgs])
+        self._match_truth()
+
+    def _pose(self, t, x, y, theta) -> None:
+        self.actual_trail.extend(x, y)
+        self.rec.set_time(TIMELINE, duration=np.timedelta64(int(t[-1]), "ns"))
+        self.rec.log(
+            self._path("floor/map/actual"),
+            rr.LineStrips2D([self.actual_trail.strip()], colors=[ACTUAL_COLOR], radii=[-2.0],
+                            labels=["actual"]),
+        )
+        pos = np.column_stack([x, y]).astype(float)
+        heading = 0.15 * np.column_stack([np.cos(theta), np.sin(theta)])
+        n = len(t)
+        self.rec.send_columns(
+            self._path("floor/map/robot"),
+            indexes=[time_column(t)],
+            columns=[
+                *rr.Points2D.columns(positions=pos).partition([1] * n),
+                *rr.Points2D.columns(colors=[ROBOT_COLOR] * n, radii=[-6.0] * n),
+            ],
+        )
+        self.rec.send_columns(
+            self._path("floor/map/heading"),
+            indexes=[time_column(t)],
+            columns=[
+                *rr.Arrows2D.columns(origins=pos, vectors=heading).partition([1] * n),
+                *rr.Arrows2D.columns(colors=[ROBOT_COLOR] * n),
+            ],
+        )
+        self.counts["floor/map/robot"] += n
+
+    def _truth(self, items) -> None:
+        if not items:
+            return
+        self.has_truth = True
+        msgs = [m for _, m in items]
+        t = [m.t_ns for m in msgs]
+        self.last_t_ns = max(self.last_t_ns, t[-1])
+        self._pose(t, [m.x for m in msgs], [m.y for m in msgs], [m.theta for m in msgs])
+        self.scalars("slip/i_l", t, [m.i_l for m in msgs])
+        self.scalars("slip/i_r", t, [m.i_r for m in msgs])
+        self.scalars("speed/v", t, [m.v for m in msgs])
+        self.scalars("turn/w", t, [m.w for m in msgs])
+        self._unmatched_truth.extend(msgs)
+        self._match_truth()
+
+    def _match_truth(self) -> None:
+        """Tracking errors for every truth sample whose reference (same t_ns) has arrived."""
+        matched, waiting = [], []
+        for m in self._unmatched_truth:
+            (matched if m.t_ns in self._refs else waiting).append(m)
+        self._unmatched_truth = waiting[-100_000:]
+        if not matched:
+            return
+        refs = [self._refs.pop(m.t_ns) for m in matched]
+        x_e, y_e, th_e = tracking_errors(
+            [m.x for m in matched], [m.y for m in matched], [m.theta for m in matched],
+            [r[0] for r in refs], [r[1] for r in refs], [r[2] for r in refs],
+        )
+        t = [m.t_ns for m in matched]
+        self.scalars("errors/x_e", t, x_e)
+        self.scalars("errors/y_e", t, y_e)
+        self.scalars("errors/theta_e", t, th_e)
+        if len(self._refs) > 100_000:  # references with no truth (a real base): forget the oldest
+            for k in sorted(self._refs)[:50_000]:
+                del self._refs[k]
+
+    def _torques(self, items) -> None:
+        if not items:
+            return
+        msgs = [m for _, m in items]
+        t = [m.t_ns for m in msgs]
+        self.scalars("torque/tau_l", t, [m.tau_l for m in msgs])
+        self.scalars("torque/tau_r", t, [m.tau_r for m in msgs])
+        rtt_t, rtt = [], []
+        for arrival, m in items:
+            sent = self._sensor_arrival.pop(m.seq, None)
+            if sent is not None:
+                rtt_t.append(m.t_ns)
+                rtt.append((arrival - sent) / 1e6)
+            if m.mode != self.torque_mode:
+                level = {ControllerMode.SafeStop: "WARN", ControllerMode.Fault: "ERROR"}.get(m.mode, "INFO")
+                was = "start" if self.torque_mode is None else self.torque_mode.name
+                self.event(m.t_ns, f"torque mode {was} → {m.mode.name} (seq {m.seq})", level)
+                self.torque_mode = m.mode
+        self.scalars("loop/round_trip_ms", rtt_t, rtt)
+
+    def _slip(self, items) -> None:
+        if not items:
+            return
+        msgs = [m for _, m in items]
+        t = [m.t_ns for m in msgs]
+        self.scalars("slip/i_hat_l", t, [m.i_hat_l for m in msgs])
+        self.scalars("slip/i_hat_r", t, [m.i_hat_r for m in msgs])
+
+    def _status(self, items) -> None:
+        if not items:
+            return
+        msgs = [m for _, m in items]
+        t = [m.t_ns for m in msgs]
+        for name in ("x_e", "y_e", "theta_e", "s_l", "s_r"):
+            self.scalars(f"status/{name}", t, [getattr(m, name) for m in msgs])
+        self.scalars("fwnn/u_hat_l", t, [m.u_hat_l for m in msgs])
+        self.scalars("fwnn/u_hat_r", t, [m.u_hat_r for m in msgs])
+        self.scalars("loop/compute_us", t, [m.compute_ns / 1e3 for m in msgs])
+        for m in msgs:
+            key = (m.mode, m.reason, m.watchdog_trips)
+            if key != self.status_mode:
+                level = {ControllerMode.SafeStop: "WARN", ControllerMode.Fault: "ERROR"}.get(m.mode, "INFO")
+                self.event(
+                    m.t_ns,
+                    f"controller {m.mode.name} (reason {m.reason.label}, watchdog trips {m.watchdog_trips})",
+                    level,
+                )
+                self.status_mode = key
