@@ -2,8 +2,9 @@
 
 Canonical names: `t` [s], `x`, `y`, `theta`, `x_r`, `y_r`, `theta_r`, `x_e`, `y_e`,
 `theta_e`, `v`, `w`, `v_r`, `w_r`, `i_l`, `i_r`, `i_hat_l`, `i_hat_r`, `tau_l`, `tau_r`.
-CSV headers may use a few aliases (below); tracking errors missing from a CSV are computed
-from the pose and the reference.
+CSV headers may use a few aliases (below); tracking errors and speeds missing from a CSV are
+computed from the pose and the reference. An empty cell (e.g. `i_hat_l` of a controller
+without a slip observer) leaves that series out.
 """
 
 from __future__ import annotations
@@ -52,6 +53,19 @@ def _fill_errors(run: Run) -> None:
             d["x"], d["y"], d["theta"], d["x_r"], d["y_r"], d["theta_r"])
 
 
+def _fill_speeds(run: Run) -> None:
+    """v, w (and v_r, w_r) by finite differences of the pose, when the CSV has no speeds."""
+    d = run.data
+    if not run.has("t") or len(d["t"]) < 3:
+        return
+    for pre, (x, y, th) in (("", ("x", "y", "theta")), ("_r", ("x_r", "y_r", "theta_r"))):
+        if run.has("v" + pre) or not all(run.has(k) for k in (x, y, th)):
+            continue
+        dt = np.gradient(d["t"])
+        d["v" + pre] = (np.gradient(d[x]) * np.cos(d[th]) + np.gradient(d[y]) * np.sin(d[th])) / dt
+        d["w" + pre] = np.gradient(np.unwrap(d[th])) / dt
+
+
 def load_csv(path: Path, label: str | None = None) -> Run:
     """A CSV time series with a header row; `t_ns` is converted to `t` in seconds."""
     with open(path, newline="") as f:
@@ -62,7 +76,10 @@ def load_csv(path: Path, label: str | None = None) -> Run:
         key = name.strip()
         key = ALIASES.get(key.lower(), key.lower())
         try:
-            col = np.asarray([float(r[j]) for r in body if len(r) > j and r[j] != ""], dtype=float)
+            cells = [r[j] if len(r) > j else "" for r in body]
+            if any(c == "" for c in cells):
+                continue
+            col = np.asarray([float(c) for c in cells], dtype=float)
         except ValueError:
             if key == "controller" and body:
                 run.label = label or body[0][j]
@@ -72,6 +89,7 @@ def load_csv(path: Path, label: str | None = None) -> Run:
         else:
             run.data[key] = col
     _fill_errors(run)
+    _fill_speeds(run)
     return run
 
 

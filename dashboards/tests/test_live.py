@@ -1,0 +1,176 @@
+"""Live: the real `wmr-controller` and `wmr-plant` (lockstep) with the dashboard recording them.
+
+Starts the controller on a free loopback port, the dashboard (`--save`) connected to it, then
+the plant on a short scenario. Reads the `.rrd` back and checks the path, errors, torques and
+slip series: one sample per plant step, and the numbers the plant printed in its JSON summary.
+Finally renders the recording in the headless viewer and checks the picture is not blank.
+
+Never skipped: without the binaries it fails and says how to build them. Environment:
+WMR_LIVE_SCENARIO (a scenario file), WMR_UPDATE_DOCS_IMG=1 (copy the screenshot and a figure
+to docs/img/).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from wmr_dashboard import figures, recording, series
+from wmr_dashboard.screenshot import is_blank, pixel_stats, screenshot
+
+REPO = Path(__file__).resolve().parents[2]
+BIN = REPO / "target" / "release"
+CONTROLLER, PLANT = BIN / "wmr-controller", BIN / "wmr-plant"
+CONFIG = REPO / "services" / "controller" / "config" / "default.toml"
+SCENARIOS = REPO / "sim-plant" / "scenarios"
+ROBOT = "r1"
+
+
+def _require_binaries() -> None:
+    missing = [str(p) for p in (CONTROLLER, PLANT) if not p.exists()]
+    if missing:
+        pytest.fail(
+            f"live test needs {', '.join(missing)}: run "
+            "`cargo build --release --bin wmr-controller --bin wmr-plant` (dashboards/test.sh does)",
+            pytrace=False)
+
+
+def _scenario() -> Path:
+    if os.environ.get("WMR_LIVE_SCENARIO"):
+        return Path(os.environ["WMR_LIVE_SCENARIO"])
+    found = sorted(SCENARIOS.glob("*.toml"))
+    if not found:
+        pytest.fail(f"no scenario in {SCENARIOS}", pytrace=False)
+    short = [p for p in found if any(w in p.stem for w in ("short", "smoke", "quick"))]
+    return (short or found)[0]
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _wait_port(port: int, proc: subprocess.Popen, timeout: float = 30) -> None:
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if proc.poll() is not None:
+            pytest.fail(f"{proc.args[0]} exited with {proc.returncode} before listening", pytrace=False)
+        with socket.socket() as s:
+            if s.connect_ex(("127.0.0.1", port)) == 0:
+                return
+        time.sleep(0.05)
+    pytest.fail(f"nothing listening on {port} after {timeout} s", pytrace=False)
+
+
+def _wait_line(proc: subprocess.Popen, needle: str, timeout: float = 30) -> None:
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        line = proc.stderr.readline()
+        if needle in line:
+            return
+        if not line and proc.poll() is not None:
+            pytest.fail(f"dashboard exited ({proc.returncode}) before {needle!r}", pytrace=False)
+    pytest.fail(f"dashboard did not print {needle!r} in {timeout} s", pytrace=False)
+
+
+@pytest.fixture(scope="module")
+def live_run(tmp_path_factory):
+    _require_binaries()
+    tmp = tmp_path_factory.mktemp("live")
+    port = _free_port()
+    endpoint = f"tcp/127.0.0.1:{port}"
+    env = dict(os.environ, RUST_LOG=os.environ.get("RUST_LOG", "warn"))
+    timings: dict[str, float] = {}
+    procs: list[subprocess.Popen] = []
+    try:
+        t0 = time.monotonic()
+        ctrl = subprocess.Popen(
+            [str(CONTROLLER), "--config", str(CONFIG), "--robot", ROBOT, "--zenoh-listen", endpoint],
+            stdout=open(tmp / "controller.out", "w"), stderr=subprocess.STDOUT, env=env, cwd=REPO)
+        procs.append(ctrl)
+        _wait_port(port, ctrl)
+        rrd = tmp / "live.rrd"
+        dash = subprocess.Popen(
+            [sys.executable, "-m", "wmr_dashboard.cli", "--save", str(rrd), "--robot", ROBOT,
+             "--zenoh-connect", endpoint, "--idle-exit", "3"],
+            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env, cwd=REPO)
+        procs.append(dash)
+        _wait_line(dash, "ready")
+        time.sleep(1.0)  # let the peers' routing settle before the plant starts
+        t1 = time.monotonic()
+        plant = subprocess.run(
+            [str(PLANT), "--scenario", str(_scenario()), "--clock", "lockstep", "--robot", ROBOT,
+             "--zenoh-connect", endpoint, "--json", "--csv", str(tmp / "plant.csv")],
+            capture_output=True, text=True, env=env, cwd=REPO, timeout=600)
+        timings["plant_s"] = time.monotonic() - t1
+        assert plant.returncode == 0, f"wmr-plant failed:\n{plant.stdout[-3000:]}\n{plant.stderr[-3000:]}"
+        summary = json.loads(plant.stdout.strip().splitlines()[-1])
+        out, err = dash.communicate(timeout=120)
+        assert dash.returncode == 0, f"dashboard failed:\n{err[-3000:]}"
+        dash_summary = json.loads(out.strip().splitlines()[-1])
+        timings["dashboard_total_s"] = time.monotonic() - t0
+        yield {"rrd": rrd, "plant": summary, "dashboard": dash_summary, "csv": tmp / "plant.csv",
+               "tmp": tmp, "timings": timings}
+    finally:
+        for p in reversed(procs):
+            if p.poll() is None:
+                p.send_signal(signal.SIGINT)
+                try:
+                    p.wait(timeout=10)
+                except subprocess.TimeoutExpired:
+                    p.kill()
+        print("timings", timings, file=sys.stderr)
+
+
+def test_recording_has_every_series_with_one_sample_per_step(live_run):
+    steps = int(live_run["plant"]["steps"])
+    rec = recording.read(live_run["rrd"])
+    assert steps > 100
+    for leaf in ("torque/tau_l", "torque/tau_r", "errors/x_e", "errors/y_e", "errors/theta_e",
+                 "slip/i_l", "slip/i_r", "slip/i_hat_l", "slip/i_hat_r"):
+        t, _ = rec.scalars(f"/{ROBOT}/{leaf}")
+        assert len(t) == steps, f"{leaf}: {len(t)} samples, plant ran {steps} steps"
+        assert len(np.unique(t)) == steps, leaf
+    assert len(rec.get(f"/{ROBOT}/floor/map/robot", "Points2D:positions").rows) == steps
+    assert rec.get(f"/{ROBOT}/floor/map/reference", "LineStrips2D:strips").rows
+
+
+def test_recorded_values_match_what_the_plant_printed(live_run):
+    s = live_run["plant"]
+    rec = recording.read(live_run["rrd"])
+    eval_from_ns = float(s.get("eval_from_s", 0.0)) * 1e9
+    for name in ("x_e", "y_e", "theta_e"):
+        t, v = rec.scalars(f"/{ROBOT}/errors/{name}")
+        v = v[t >= eval_from_ns - 1]
+        assert np.max(np.abs(v)) == pytest.approx(s["max_abs"][name], rel=1e-6, abs=1e-9), name
+        assert np.sqrt(np.mean(v**2)) == pytest.approx(s["rms"][name], rel=1e-6, abs=1e-9), name
+    # The plant's torque peak is over t >= 0.5 s (sim-plant/src/sim.rs).
+    t, tl = rec.scalars(f"/{ROBOT}/torque/tau_l")
+    _, tr = rec.scalars(f"/{ROBOT}/torque/tau_r")
+    late = t >= 0.5e9 - 1
+    assert max(np.max(np.abs(tl[late])), np.max(np.abs(tr[late]))) == pytest.approx(s["torque"]["peak"], rel=1e-9)
+
+
+def test_screenshot_of_the_viewer_is_not_blank(live_run):
+    out = live_run["tmp"] / "viewer.png"
+    t0 = time.monotonic()
+    screenshot(live_run["rrd"], out, size="1280x720")
+    live_run["timings"]["screenshot_s"] = time.monotonic() - t0
+    stats = pixel_stats(out)
+    assert not is_blank(out), stats
+    made = figures.make_figures([series.load(live_run["rrd"], "fwnn-smo (live)")], live_run["tmp"] / "fig")
+    assert any(p.name == "path.png" for p in made)
+    if os.environ.get("WMR_UPDATE_DOCS_IMG") == "1":
+        shutil.copy(out, REPO / "docs" / "img" / "dashboard.png")
+        shutil.copy(live_run["tmp"] / "fig" / "path.png", REPO / "docs" / "img" / "figure-path.png")
