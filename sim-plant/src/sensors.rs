@@ -182,11 +182,11 @@ impl Sensors {
             t_ns,
             ..Default::default()
         };
-        for k in 0..5 {
+        for (k, bit) in bits.iter().enumerate() {
             if step % self.periods[k] != 0 {
                 continue;
             }
-            m.valid |= bits[k];
+            m.valid |= bit;
             match k {
                 0 => {
                     m.omega_l = self.noisy(0, tr.omega[0]);

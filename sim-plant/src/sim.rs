@@ -57,7 +57,7 @@ pub struct EvalSummary {
     pub steps: u64,
     /// Errors evaluated from [s].
     pub eval_from_s: f64,
-    /// Max |error|, t ≥ eval_from_s (true pose).
+    /// Max |error|, t ≥ eval_from_s (true pose; every step if diverged).
     pub max_abs: ErrorStats,
     /// RMS error, t ≥ eval_from_s.
     pub rms: ErrorStats,
@@ -295,7 +295,12 @@ impl Simulation {
     /// Metrics of the run so far.
     pub fn summary(&self, controller: &str, wall_s: f64) -> EvalSummary {
         let sc = &self.scenario;
-        let from = sc.eval_from_s - 1e-9;
+        // A diverged run is judged over every recorded step, so its errors are not hidden.
+        let from = if self.diverged {
+            f64::NEG_INFINITY
+        } else {
+            sc.eval_from_s - 1e-9
+        };
         let mut max = [0.0f64; 3];
         let mut sq = [0.0f64; 3];
         let mut n = 0usize;

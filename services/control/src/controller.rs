@@ -59,6 +59,9 @@ pub struct FwnnWeights {
     pub input_scale: Vec<f64>,
 }
 
+/// Static dispatch over the control laws. The FWNN variant is large (fixed-size storage for
+/// 15 rules) on purpose: boxing it would put the network behind a heap pointer for no gain.
+#[allow(clippy::large_enum_variant)]
 #[derive(Clone, Copy, Debug)]
 enum Law {
     Hinf(Fwnn),

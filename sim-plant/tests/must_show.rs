@@ -1,0 +1,109 @@
+//! Every "Must show" line of issue 3 that is a closed-loop number, with the default gain set.
+//! Each 20 s run takes well under a second in release.
+
+use std::path::PathBuf;
+use wmr_control::ControllerKind;
+use wmr_sim::{run_closed_loop, EvalSummary, Scenario};
+
+fn scenario(name: &str) -> Scenario {
+    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("scenarios")
+        .join(format!("{name}.toml"));
+    Scenario::load(&p).unwrap()
+}
+
+fn run(name: &str, kind: ControllerKind) -> EvalSummary {
+    let (s, _) = run_closed_loop(&scenario(name), kind);
+    eprintln!("{}", serde_json::to_string(&s).unwrap());
+    assert_eq!(s.scenario, name);
+    assert_eq!(s.controller, kind.name());
+    s
+}
+
+#[test]
+fn noslip_fwnn_smo() {
+    let s = run("paper-circle-noslip", ControllerKind::FwnnSmo);
+    assert!(!s.diverged);
+    assert_eq!(s.steps, 20_000);
+    assert!(s.max_abs.x_e <= 1e-5, "x_e {}", s.max_abs.x_e);
+    assert!(s.max_abs.y_e <= 1e-4, "y_e {}", s.max_abs.y_e);
+    assert!(s.max_abs.theta_e <= 1e-4, "θ_e {}", s.max_abs.theta_e);
+    assert!(s.torque.peak <= 1.5, "peak {}", s.torque.peak);
+    assert!(
+        s.torque.chatter_rms <= 1e-3,
+        "chatter {}",
+        s.torque.chatter_rms
+    );
+}
+
+#[test]
+fn slip_fwnn_smo() {
+    let s = run("paper-circle-slip", ControllerKind::FwnnSmo);
+    assert!(!s.diverged);
+    assert!(s.max_abs.x_e <= 5e-5, "x_e {}", s.max_abs.x_e);
+    assert!(s.max_abs.y_e <= 1e-4, "y_e {}", s.max_abs.y_e);
+    assert!(s.max_abs.theta_e <= 3e-4, "θ_e {}", s.max_abs.theta_e);
+    let sl = s.slip.expect("fwnn-smo reports slip");
+    assert!(sl.max_err_l <= 5e-3 && sl.max_err_r <= 5e-3, "slip {sl:?}");
+    assert!(s.torque.peak <= 2.0, "peak {}", s.torque.peak);
+}
+
+#[test]
+fn slip_without_observer_reproduces_paper_deviation() {
+    let s = run("paper-circle-slip", ControllerKind::Fwnn);
+    assert!(!s.diverged);
+    assert!(s.slip.is_none());
+    assert!(
+        (0.018..=0.032).contains(&s.max_abs.y_e),
+        "y_e {}",
+        s.max_abs.y_e
+    );
+    assert!(
+        (0.028..=0.045).contains(&s.max_abs.theta_e),
+        "θ_e {}",
+        s.max_abs.theta_e
+    );
+}
+
+#[test]
+fn slip_lab_sensors() {
+    let smo = run("paper-circle-slip-lab", ControllerKind::FwnnSmo);
+    let direct = run("paper-circle-slip-lab", ControllerKind::Fwnn);
+    assert!(!smo.diverged && !direct.diverged);
+    let pos = smo.max_abs.x_e.max(smo.max_abs.y_e);
+    assert!(pos <= 5e-3, "position {pos}");
+    assert!(smo.max_abs.theta_e <= 5e-3, "θ_e {}", smo.max_abs.theta_e);
+    let pos_direct = direct.max_abs.x_e.max(direct.max_abs.y_e);
+    assert!(pos <= 0.5 * pos_direct, "{pos} vs no-observer {pos_direct}");
+    assert!(smo.max_abs.theta_e <= 0.5 * direct.max_abs.theta_e);
+    assert!(
+        smo.torque.chatter_rms <= 1.0,
+        "chatter {}",
+        smo.torque.chatter_rms
+    );
+}
+
+#[test]
+fn origin_limited_no_divergence() {
+    for kind in ControllerKind::ALL {
+        let s = run("paper-origin-slip-limited", kind);
+        assert!(!s.diverged, "{kind:?} diverged");
+        assert_eq!(s.eval_from_s, 10.0);
+        assert!(s.torque.peak <= 5.0 + 1e-12);
+        if kind == ControllerKind::FwnnSmo {
+            assert!(
+                s.max_abs.x_e <= 1e-3 && s.max_abs.y_e <= 1e-3 && s.max_abs.theta_e <= 1e-3,
+                "{:?}",
+                s.max_abs
+            );
+        }
+    }
+}
+
+#[test]
+fn unicycle_slip_runs() {
+    let smo = run("unicycle-slip", ControllerKind::FwnnSmo);
+    let direct = run("unicycle-slip", ControllerKind::Fwnn);
+    assert!(!smo.diverged && !direct.diverged);
+    assert!(smo.max_abs.y_e < direct.max_abs.y_e);
+}
