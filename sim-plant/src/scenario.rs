@@ -62,6 +62,18 @@ pub enum Reference {
         /// Angular speed w_r [rad/s].
         w: f64,
     },
+    /// Figure eight x = cx + A sin(Ω t), y = cy + (A/2) sin(2Ω t): speed and curvature vary
+    /// all the time (v between AΩ/√2·… and AΩ√2), so M̄ η̇_d and C̄ η_d are never constant.
+    FigureEight {
+        /// Centre x [m].
+        cx: f64,
+        /// Centre y [m].
+        cy: f64,
+        /// Amplitude A [m].
+        amplitude: f64,
+        /// Angular rate Ω [rad/s].
+        omega: f64,
+    },
 }
 
 impl Default for Reference {
@@ -97,6 +109,35 @@ impl Reference {
                     (x0 + v * t * theta0.cos(), y0 + v * t * theta0.sin())
                 };
                 [x, y, th, v, w, 0.0, 0.0]
+            }
+            Reference::FigureEight {
+                cx,
+                cy,
+                amplitude: a,
+                omega: om,
+            } => {
+                let (s1, c1) = (om * t).sin_cos();
+                let (s2, c2) = (2.0 * om * t).sin_cos();
+                let (xd, yd) = (a * om * c1, a * om * c2);
+                let (xdd, ydd) = (-a * om * om * s1, -2.0 * a * om * om * s2);
+                let (xddd, yddd) = (-a * om.powi(3) * c1, -4.0 * a * om.powi(3) * c2);
+                let d = xd * xd + yd * yd;
+                let v = d.sqrt();
+                let n = xd * ydd - yd * xdd;
+                let w = n / d;
+                let v_dot = (xd * xdd + yd * ydd) / v;
+                let n_dot = xd * yddd - yd * xddd;
+                let d_dot = 2.0 * (xd * xdd + yd * ydd);
+                let w_dot = (n_dot * d - n * d_dot) / (d * d);
+                [
+                    cx + a * s1,
+                    cy + 0.5 * a * s2,
+                    yd.atan2(xd),
+                    v,
+                    w,
+                    v_dot,
+                    w_dot,
+                ]
             }
         }
     }

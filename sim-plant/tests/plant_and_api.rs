@@ -180,3 +180,39 @@ fn csv_round_trips_torque() {
     }
     assert_eq!(n, 200);
 }
+
+#[test]
+fn references_are_self_consistent() {
+    use wmr_sim::scenario::Reference;
+    let refs = [
+        Reference::default(),
+        Reference::Arc {
+            x0: 0.0,
+            y0: 0.0,
+            theta0: 0.0,
+            v: 0.2,
+            w: 0.35,
+        },
+        Reference::FigureEight {
+            cx: 0.0,
+            cy: 0.0,
+            amplitude: 1.0,
+            omega: 0.5,
+        },
+    ];
+    let h = 1e-6;
+    for r in refs {
+        for k in 0..50 {
+            let t = 0.37 * k as f64;
+            let (a, p, m) = (r.at(t), r.at(t + h), r.at(t - h));
+            let d = |i: usize| (p[i] - m[i]) / (2.0 * h);
+            // ẋ = v cos θ, ẏ = v sin θ, θ̇ = w, v̇, ẇ.
+            assert!((d(0) - a[3] * a[2].cos()).abs() < 1e-6, "{r:?} t {t}");
+            assert!((d(1) - a[3] * a[2].sin()).abs() < 1e-6);
+            let dth = wmr_control::kinematic::wrap_angle(p[2] - m[2]) / (2.0 * h);
+            assert!((dth - a[4]).abs() < 1e-5);
+            assert!((d(3) - a[5]).abs() < 1e-5);
+            assert!((d(4) - a[6]).abs() < 1e-5, "ẇ {} vs {}", d(4), a[6]);
+        }
+    }
+}

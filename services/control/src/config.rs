@@ -177,6 +177,7 @@ impl ControllerConfig {
                 "observer.i_max must be in [0, 1)".into(),
             ));
         }
+        nonneg("observer.report_tau_s", o.report_tau_s)?;
         if (o.k_layer + o.l_lin) * self.dt >= 2.0 {
             return Err(ConfigError::Invalid(format!(
                 "observer (k_layer + l_lin)·dt = {} ≥ 2: the discrete observer would diverge",

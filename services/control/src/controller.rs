@@ -22,7 +22,8 @@ pub struct ControlOutput {
     pub tau: [f64; 2],
     /// `wmr_protocol::saturation` bits.
     pub saturated: u32,
-    /// Slip estimate [î_l, î_r] [1] (zero without observer).
+    /// Published slip estimate [î_l, î_r] [1] (observer î low-passed with
+    /// `observer.report_tau_s`; zero without observer).
     pub i_hat: [f64; 2],
     /// Observer sliding variables [s₁, s₂] [rad].
     pub s_obs: [f64; 2],
@@ -244,7 +245,7 @@ impl Controller {
             let o = self
                 .obs
                 .update(&cfg.observer, p, st.theta, st.v, st.omega, dt);
-            (o.eta_hat, o.i_hat, o.s, o.flags)
+            (o.eta_hat, o.i_report, o.s, o.flags)
         } else {
             (
                 st.omega,

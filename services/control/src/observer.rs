@@ -56,6 +56,9 @@ pub struct ObserverConfig {
     pub omega_min: f64,
     /// Upper clip of î [1].
     pub i_max: f64,
+    /// Time constant of the low-pass on the *published* slip estimate [s] (0: none). The
+    /// control law always uses the instantaneous î (so η̂ = ĝ has no extra lag).
+    pub report_tau_s: f64,
 }
 
 impl Default for ObserverConfig {
@@ -68,6 +71,7 @@ impl Default for ObserverConfig {
             omega_tau_s: 0.2,
             omega_min: 0.5,
             i_max: 0.95,
+            report_tau_s: 0.01,
         }
     }
 }
@@ -75,8 +79,10 @@ impl Default for ObserverConfig {
 /// Output of one observer step.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct ObserverOutput {
-    /// Slip estimate î [1], [left, right].
+    /// Slip estimate î [1], [left, right] (instantaneous, used by the control law).
     pub i_hat: Vector2<f64>,
+    /// Published slip estimate: î low-passed with `report_tau_s` [1].
+    pub i_report: Vector2<f64>,
     /// Ground-referred wheel speed estimate η̂ = (1 − î) ω [rad/s].
     pub eta_hat: Vector2<f64>,
     /// Sliding variables s₁, s₂ [rad].
@@ -92,6 +98,7 @@ pub struct SlipObserver {
     theta_hat: Vector2<f64>,
     omega_bar: Vector2<f64>,
     i_hat: Vector2<f64>,
+    i_report: Vector2<f64>,
 }
 
 impl SlipObserver {
@@ -159,6 +166,7 @@ impl SlipObserver {
                 self.theta_hat[j] = theta - s;
             }
             self.i_hat = Vector2::zeros();
+            self.i_report = Vector2::zeros();
             self.init = true;
         }
         let alpha = (dt / cfg.omega_tau_s.max(dt)).min(1.0);
@@ -186,6 +194,13 @@ impl SlipObserver {
             }
         }
         out.i_hat = self.i_hat;
+        let beta = if cfg.report_tau_s > 0.0 {
+            (dt / cfg.report_tau_s).min(1.0)
+        } else {
+            1.0
+        };
+        self.i_report += (self.i_hat - self.i_report) * beta;
+        out.i_report = self.i_report;
         out.eta_hat = Vector2::new(
             (1.0 - self.i_hat[0]) * omega[0],
             (1.0 - self.i_hat[1]) * omega[1],
