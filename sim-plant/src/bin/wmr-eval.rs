@@ -114,7 +114,7 @@ fn main() {
             "peak τ",
             "chatter"
         );
-        println!("|{}|", "-".repeat(130));
+        println!("|{}|", ["---"; 10].join("|"));
         for s in &all {
             println!("{}", row(s));
         }
