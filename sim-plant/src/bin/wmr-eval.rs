@@ -37,8 +37,8 @@ struct Args {
 
 fn row(s: &EvalSummary) -> String {
     let slip = match &s.slip {
-        Some(sl) => format!("{:9.2e} {:9.2e}", sl.max_err_l, sl.max_err_r),
-        None => format!("{:>9} {:>9}", "-", "-"),
+        Some(sl) => format!("{:9.2e} | {:9.2e}", sl.max_err_l, sl.max_err_r),
+        None => format!("{:>9} | {:>9}", "-", "-"),
     };
     format!(
         "| {:<26} | {:<8} | {:<5} | {:9.2e} | {:9.2e} | {:9.2e} | {} | {:7.3} | {:9.2e} |",
@@ -102,7 +102,7 @@ fn main() {
     }
     if args.compare || !args.json {
         println!(
-            "| {:<26} | {:<8} | {:<5} | {:>9} | {:>9} | {:>9} | {:>9} {:>9} | {:>7} | {:>9} |",
+            "| {:<26} | {:<8} | {:<5} | {:>9} | {:>9} | {:>9} | {:>9} | {:>9} | {:>7} | {:>9} |",
             "scenario",
             "ctrl",
             "div",
