@@ -7,6 +7,9 @@
 //! - [`sim`]: [`Simulation`] (`sample` / `apply` / `record_slip_estimate` / `summary`) and
 //!   [`run_closed_loop`].
 
+// Units are written in brackets in doc comments ([m], [rad/s]); they are not intra-doc links.
+#![allow(rustdoc::broken_intra_doc_links)]
+
 pub mod plant;
 pub mod scenario;
 pub mod sensors;

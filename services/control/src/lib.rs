@@ -5,6 +5,9 @@
 //! Wheel order is always `[left, right]`. See `docs/control.md` for the derivation and every
 //! correction made to the paper's equations.
 
+// Units are written in brackets in doc comments ([m], [rad/s]); they are not intra-doc links.
+#![allow(rustdoc::broken_intra_doc_links)]
+
 pub mod asmc;
 pub mod config;
 pub mod controller;

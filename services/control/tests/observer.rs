@@ -22,7 +22,9 @@ fn run(cfg: &ObserverConfig, eta: impl Fn(f64) -> [f64; 2], slip: [f64; 2], secs
         let omega = Vector2::new(e[0] / (1.0 - slip[0]), e[1] / (1.0 - slip[1]));
         let out = o.update(cfg, &p, theta, v, omega, dt);
         if k > n / 2 {
-            worst = worst.max((out.i_hat[0] - slip[0]).abs()).max((out.i_hat[1] - slip[1]).abs());
+            worst = worst
+                .max((out.i_hat[0] - slip[0]).abs())
+                .max((out.i_hat[1] - slip[1]).abs());
         }
         // Exact heading: integrate θ̇ = w with the mid-point speed.
         let e2 = eta(t + dt);
@@ -42,14 +44,23 @@ fn converges_at_every_speed() {
         }
     }
     // Accelerating from 1 to 41 rad/s within 2 s: the low-passed schedule keeps up.
-    let err = run(&cfg, |t| [1.0 + 20.0 * t.min(2.0), 1.0 + 18.0 * t.min(2.0)], [0.3, 0.2], 4.0);
+    let err = run(
+        &cfg,
+        |t| [1.0 + 20.0 * t.min(2.0), 1.0 + 18.0 * t.min(2.0)],
+        [0.3, 0.2],
+        4.0,
+    );
     assert!(err < 1e-3, "ramp: {err}");
 }
 
 #[test]
 fn fixed_gain_loses_sliding_at_high_speed() {
     // L fixed at 3 rad/s holds sliding only for |η| < 3·l/(2r) = 9 rad/s.
-    let fixed = ObserverConfig { l0: 3.0, kappa: 1e-12, ..Default::default() };
+    let fixed = ObserverConfig {
+        l0: 3.0,
+        kappa: 1e-12,
+        ..Default::default()
+    };
     assert!(run(&fixed, |_| [5.0, 6.0], [0.3, 0.2], 1.0) < 2e-4);
     assert!(run(&fixed, |_| [40.0, 45.0], [0.3, 0.2], 1.0) > 0.05);
 }
