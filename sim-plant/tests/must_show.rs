@@ -107,3 +107,21 @@ fn unicycle_slip_runs() {
     assert!(!smo.diverged && !direct.diverged);
     assert!(smo.max_abs.y_e < direct.max_abs.y_e);
 }
+
+/// Not in the issue: slow localisation (50 Hz pose, 100 Hz ground speed) must not turn the
+/// sample-and-hold staircase into torque chatter (the estimator dead-reckons between samples).
+#[test]
+fn slow_pose_lab_sensors() {
+    let s = run("paper-circle-slip-lab-slowpose", ControllerKind::FwnnSmo);
+    assert!(!s.diverged);
+    assert!(
+        s.max_abs.x_e.max(s.max_abs.y_e) <= 5e-3 && s.max_abs.theta_e <= 5e-3,
+        "{:?}",
+        s.max_abs
+    );
+    assert!(
+        s.torque.chatter_rms <= 1.0,
+        "chatter {}",
+        s.torque.chatter_rms
+    );
+}

@@ -79,6 +79,7 @@ pub struct Controller {
     law: Law,
     e_i: Vector2<f64>,
     last_t_ns: Option<u64>,
+    last_i_hat: Vector2<f64>,
 }
 
 fn vec2(a: Vector2<f64>) -> [f64; 2] {
@@ -101,6 +102,7 @@ impl Controller {
             law,
             e_i: Vector2::zeros(),
             last_t_ns: None,
+            last_i_hat: Vector2::zeros(),
         })
     }
 
@@ -121,6 +123,7 @@ impl Controller {
         self.obs.reset();
         self.e_i = Vector2::zeros();
         self.last_t_ns = None;
+        self.last_i_hat = Vector2::zeros();
         match &mut self.law {
             Law::Hinf(f) => {
                 if !f.is_finite() {
@@ -238,13 +241,16 @@ impl Controller {
         };
         self.last_t_ns = Some(sample.t_ns);
         let p = &cfg.robot;
-        let st = self.est.update(&cfg.estimator, sample, dt);
+        let st = self
+            .est
+            .update(&cfg.estimator, sample, dt, cfg.robot.r, self.last_i_hat);
 
         // Slip observer (fwnn-smo) or η̂ = ω (no estimation).
         let (eta_hat, i_hat, s_obs, flags) = if cfg.kind.has_observer() {
             let o = self
                 .obs
                 .update(&cfg.observer, p, st.theta, st.v, st.omega, dt);
+            self.last_i_hat = o.i_hat;
             (o.eta_hat, o.i_report, o.s, o.flags)
         } else {
             (

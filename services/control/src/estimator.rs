@@ -10,7 +10,8 @@
 //!   off by default (k_v = 0): v feeds the slip observer, whose η̂ closes the fast (~500 rad/s)
 //!   translational velocity loop, and a 200 rad/s low-pass there made that loop oscillate as
 //!   soon as the observer's estimate was active (measured: paper-circle-slip went unstable);
-//! - encoders ω: passed through (held when missing).
+//! - encoders ω: passed through (held when missing); between ground-speed samples they
+//!   propagate v̂ (with the latest slip estimate), so a slow v sensor is not a staircase;
 //!
 //! A signal whose validity bit is clear (or that is not finite) is ignored: the filter predicts
 //! from the last values. With `enabled = false` the raw measurements are used (held when
@@ -69,6 +70,7 @@ pub struct EstState {
 #[derive(Clone, Copy, Debug, Default)]
 pub struct Estimator {
     init_pose: bool,
+    enc_seen: bool,
     st: EstState,
 }
 
@@ -97,13 +99,25 @@ impl Estimator {
             .all(|v| v.is_finite())
     }
 
-    /// Fold in one sample taken `dt` [s] after the previous one.
-    pub fn update(&mut self, cfg: &EstimatorConfig, m: &SensorSample, dt: f64) -> EstState {
+    /// Fold in one sample taken `dt` [s] after the previous one. `r` is the wheel radius [m]
+    /// and `slip` the latest slip estimate [1] (zero without observer): between ground-speed
+    /// samples v̂ is propagated with the encoders, v̂ += (r/2) Σ_k (1 − î_k) Δω_k.
+    pub fn update(
+        &mut self,
+        cfg: &EstimatorConfig,
+        m: &SensorSample,
+        dt: f64,
+        r: f64,
+        slip: Vector2<f64>,
+    ) -> EstState {
         let v = m.valid;
         let prev = self.st;
-        if ok(v, sensor_valid::ENCODERS, &[m.omega_l, m.omega_r]) {
+        let enc_ok = ok(v, sensor_valid::ENCODERS, &[m.omega_l, m.omega_r]);
+        if enc_ok {
             self.st.omega = Vector2::new(m.omega_l, m.omega_r);
         }
+        let enc_fresh = enc_ok && self.enc_seen;
+        self.enc_seen |= enc_ok;
         if ok(v, sensor_valid::YAW_RATE, &[m.yaw_rate]) {
             self.st.w = m.yaw_rate;
         }
@@ -114,6 +128,9 @@ impl Estimator {
                 1.0
             };
             self.st.v += a * (m.v - self.st.v);
+        } else if enc_fresh {
+            let d = self.st.omega - prev.omega;
+            self.st.v += 0.5 * r * ((1.0 - slip.x) * d.x + (1.0 - slip.y) * d.y);
         }
         let pos_ok = ok(v, sensor_valid::POSITION, &[m.x, m.y]);
         let head_ok = ok(v, sensor_valid::HEADING, &[m.theta]);
