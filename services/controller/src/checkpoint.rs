@@ -1,0 +1,64 @@
+//! FWNN checkpoints: what the network learned survives a restart.
+//!
+//! One JSON file per robot, `<dir>/<robot>.fwnn.json`, written atomically (temporary file,
+//! then rename) so a crash mid-write leaves the previous checkpoint intact. A checkpoint whose
+//! shape does not fit the configured network is refused with a clear log line and the
+//! controller starts cold.
+
+use std::path::{Path, PathBuf};
+
+use wmr_control::{Controller, FwnnWeights};
+
+/// File of `robot`'s checkpoint in `dir`.
+pub fn path(dir: &Path, robot: &str) -> PathBuf {
+    dir.join(format!("{robot}.fwnn.json"))
+}
+
+/// Writes `weights` to `file` atomically.
+pub fn save(file: &Path, weights: &FwnnWeights) -> std::io::Result<()> {
+    if let Some(parent) = file.parent() {
+        std::fs::create_dir_all(parent)?;
+    }
+    let tmp = file.with_extension("json.tmp");
+    let text = serde_json::to_string(weights).map_err(std::io::Error::other)?;
+    std::fs::write(&tmp, text)?;
+    std::fs::rename(&tmp, file)
+}
+
+/// Saves the controller's learned weights, if it has any. Logs the outcome.
+pub fn save_controller(file: &Path, controller: &Controller) {
+    let Some(weights) = controller.learned() else {
+        return;
+    };
+    match save(file, &weights) {
+        Ok(()) => tracing::debug!(file = %file.display(), "checkpoint written"),
+        Err(e) => tracing::error!(file = %file.display(), "checkpoint not written: {e}"),
+    }
+}
+
+/// Loads a checkpoint into `controller`. Returns whether one was restored.
+pub fn restore(file: &Path, controller: &mut Controller) -> bool {
+    if controller.learned().is_none() || !file.exists() {
+        return false;
+    }
+    let weights: FwnnWeights = match std::fs::read_to_string(file)
+        .map_err(|e| e.to_string())
+        .and_then(|t| serde_json::from_str(&t).map_err(|e| e.to_string()))
+    {
+        Ok(w) => w,
+        Err(e) => {
+            tracing::warn!(file = %file.display(), "checkpoint unreadable, starting cold: {e}");
+            return false;
+        }
+    };
+    match controller.load_learned(&weights) {
+        Ok(()) => {
+            tracing::info!(file = %file.display(), rules = weights.rules, "FWNN weights restored");
+            true
+        }
+        Err(e) => {
+            tracing::warn!(file = %file.display(), "checkpoint does not fit, starting cold: {e}");
+            false
+        }
+    }
+}

@@ -1,0 +1,157 @@
+//! Configuration of the controller service, read from one TOML file.
+//!
+//! `[service]` holds what the service itself does (robots, rates, watchdog, checkpoints),
+//! `[limits]` the physical ranges inputs are checked against, and `[controller]` the control
+//! law (`wmr_control::ControllerConfig`: robot geometry, gains, FWNN size and rates, torque
+//! limit). `services/controller/config/default.toml` is the documented default.
+
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+use wmr_control::ControllerConfig;
+use wmr_protocol::Limits;
+
+/// How the sensor subscriber hands a sample to the control step.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Dispatch {
+    /// The control step runs inside Zenoh's subscriber callback (no thread hop).
+    Callback,
+    /// The callback queues the sample; a dedicated thread per robot runs the step.
+    Thread,
+}
+
+/// `[service]` section.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ServiceSettings {
+    /// Robot ids served by this process.
+    pub robots: Vec<String>,
+    /// Nominal control period [s] (the base's sensor period).
+    pub control_period_s: f64,
+    /// Sensor watchdog: safe-stop after this many control periods without a sample [1].
+    pub watchdog_periods: u32,
+    /// A reference older than this is stale [s, sensor clock].
+    pub reference_stale_s: f64,
+    /// A stale reference's speed is ramped to zero over this time [s].
+    pub reference_ramp_s: f64,
+    /// Publish the status every this many accepted sensor samples (and on mode changes) [1].
+    pub status_every: u32,
+    /// Directory of FWNN checkpoints (`<robot>.fwnn.json`); empty disables checkpoints.
+    pub checkpoint_dir: PathBuf,
+    /// Checkpoint period [s, wall clock]; a checkpoint is also written at shutdown.
+    pub checkpoint_period_s: f64,
+    /// Hand-off from the subscriber to the control step.
+    pub dispatch: Dispatch,
+}
+
+impl Default for ServiceSettings {
+    fn default() -> Self {
+        ServiceSettings {
+            robots: vec!["r1".to_string()],
+            control_period_s: 0.001,
+            watchdog_periods: 5,
+            reference_stale_s: 0.1,
+            reference_ramp_s: 0.5,
+            status_every: 20,
+            checkpoint_dir: PathBuf::new(),
+            checkpoint_period_s: 1.0,
+            dispatch: Dispatch::Callback,
+        }
+    }
+}
+
+/// The whole configuration file.
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ServiceConfig {
+    /// `[service]`.
+    pub service: ServiceSettings,
+    /// `[limits]`.
+    pub limits: Limits,
+    /// `[controller]`.
+    pub controller: ControllerConfig,
+}
+
+/// Why a configuration was refused.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    /// The file could not be read.
+    #[error("{path}: {source}")]
+    Read {
+        /// File.
+        path: PathBuf,
+        /// Cause.
+        source: std::io::Error,
+    },
+    /// The TOML did not parse or has unknown keys.
+    #[error("{path}: {message}")]
+    Parse {
+        /// File.
+        path: PathBuf,
+        /// What toml said.
+        message: String,
+    },
+    /// A value is outside what the service accepts.
+    #[error("invalid configuration: {0}")]
+    Invalid(String),
+}
+
+impl ServiceConfig {
+    /// Reads and checks a configuration file.
+    pub fn load(path: &Path) -> Result<Self, ConfigError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        let config: ServiceConfig = toml::from_str(&text).map_err(|e| ConfigError::Parse {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        })?;
+        config.validate()?;
+        Ok(config)
+    }
+
+    /// Checks the values a TOML parser cannot.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let s = &self.service;
+        if s.robots.is_empty() {
+            return Err(ConfigError::Invalid("service.robots is empty".into()));
+        }
+        for r in &s.robots {
+            wmr_protocol::keys::check_robot_id(r)
+                .map_err(|e| ConfigError::Invalid(e.to_string()))?;
+        }
+        let mut sorted = s.robots.clone();
+        sorted.sort();
+        sorted.dedup();
+        if sorted.len() != s.robots.len() {
+            return Err(ConfigError::Invalid("service.robots has duplicates".into()));
+        }
+        let positive = [
+            ("service.control_period_s", s.control_period_s),
+            ("service.reference_stale_s", s.reference_stale_s),
+            ("service.reference_ramp_s", s.reference_ramp_s),
+            ("service.checkpoint_period_s", s.checkpoint_period_s),
+        ];
+        for (name, v) in positive {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(ConfigError::Invalid(format!("{name} = {v} must be > 0")));
+            }
+        }
+        if s.watchdog_periods == 0 || s.status_every == 0 {
+            return Err(ConfigError::Invalid(
+                "service.watchdog_periods and service.status_every must be >= 1".into(),
+            ));
+        }
+        self.controller
+            .validate()
+            .map_err(|e| ConfigError::Invalid(format!("controller: {e}")))?;
+        Ok(())
+    }
+
+    /// Sensor watchdog time [s].
+    pub fn watchdog_s(&self) -> f64 {
+        self.service.control_period_s * self.service.watchdog_periods as f64
+    }
+}

@@ -1,0 +1,376 @@
+//! The control loop of one robot, without any network: bytes in, bytes out.
+//!
+//! [`RobotLoop`] owns everything one robot needs (controller, sequence guards, reference hold,
+//! mode, counters, output buffers). The Zenoh layer (`server.rs`) feeds it payloads and
+//! publishes what it returns. Keeping this free of I/O makes every safety rule (reject and
+//! count bad input, watchdog, stale reference, numerical faults) testable without a network,
+//! and keeps the hot path to decode → validate → step → encode with no allocation after the
+//! first sample (the output buffers are reused).
+
+use std::time::{Duration, Instant};
+
+use wmr_control::{ControlOutput, Controller};
+use wmr_protocol::{
+    decode, encode_into, slip_flags, ControllerMode, ControllerStatus, DecodeError, Limits,
+    MessageCounters, ModeReason, ReferenceSample, RejectReason, SensorSample, SequenceGuard,
+    SlipEstimate, TorqueCommand, ValidationError,
+};
+
+use crate::config::ServiceConfig;
+use crate::reference::ReferenceHold;
+
+/// Encoded messages to publish after one event; slices borrow the loop's buffers.
+#[derive(Debug, Default)]
+pub struct Outgoing<'a> {
+    /// Torque command (always present when anything is published).
+    pub torque: Option<&'a [u8]>,
+    /// Slip estimate.
+    pub slip: Option<&'a [u8]>,
+    /// Controller status.
+    pub status: Option<&'a [u8]>,
+}
+
+/// State of the control loop of one robot.
+pub struct RobotLoop {
+    robot: String,
+    controller: Controller,
+    limits: Limits,
+    watchdog: Duration,
+    watchdog_plant_ns: u64,
+    status_every: u32,
+    sensor_seq: SequenceGuard,
+    reference_seq: SequenceGuard,
+    reference: ReferenceHold,
+    mode: ControllerMode,
+    reason: ModeReason,
+    counters: MessageCounters,
+    watchdog_trips: u64,
+    last_sample: Option<SensorSample>,
+    last_sample_at: Option<Instant>,
+    last_output: ControlOutput,
+    compute_ns: u64,
+    since_status: u32,
+    torque_buf: Vec<u8>,
+    slip_buf: Vec<u8>,
+    status_buf: Vec<u8>,
+}
+
+/// The input a rejection came from, for logs.
+#[derive(Debug, Clone, Copy)]
+enum Stream {
+    Sensors,
+    Reference,
+}
+
+impl RobotLoop {
+    /// A loop for `robot` with the service configuration; the controller starts cold.
+    pub fn new(robot: &str, config: &ServiceConfig) -> Result<Self, wmr_control::ConfigError> {
+        let s = &config.service;
+        let watchdog_s = config.watchdog_s();
+        Ok(RobotLoop {
+            robot: robot.to_string(),
+            controller: Controller::new(&config.controller)?,
+            limits: config.limits,
+            watchdog: Duration::from_secs_f64(watchdog_s),
+            watchdog_plant_ns: (watchdog_s * 1e9) as u64,
+            status_every: s.status_every,
+            sensor_seq: SequenceGuard::default(),
+            reference_seq: SequenceGuard::default(),
+            reference: ReferenceHold::new(s.reference_stale_s, s.reference_ramp_s),
+            mode: ControllerMode::Waiting,
+            reason: ModeReason::NoSensorData,
+            counters: MessageCounters::default(),
+            watchdog_trips: 0,
+            last_sample: None,
+            last_sample_at: None,
+            last_output: ControlOutput::default(),
+            compute_ns: 0,
+            since_status: 0,
+            torque_buf: Vec::with_capacity(64),
+            slip_buf: Vec::with_capacity(64),
+            status_buf: Vec::with_capacity(256),
+        })
+    }
+
+    /// Robot id.
+    pub fn robot(&self) -> &str {
+        &self.robot
+    }
+
+    /// The controller (for checkpoints).
+    pub fn controller(&self) -> &Controller {
+        &self.controller
+    }
+
+    /// The controller, mutable (for restoring a checkpoint before the first sample).
+    pub fn controller_mut(&mut self) -> &mut Controller {
+        &mut self.controller
+    }
+
+    /// Message counters.
+    pub fn counters(&self) -> &MessageCounters {
+        &self.counters
+    }
+
+    /// Current mode and its reason.
+    pub fn mode(&self) -> (ControllerMode, ModeReason) {
+        (self.mode, self.reason)
+    }
+
+    /// Watchdog trips since start.
+    pub fn watchdog_trips(&self) -> u64 {
+        self.watchdog_trips
+    }
+
+    fn reject(&mut self, stream: Stream, reason: RejectReason, detail: &dyn std::fmt::Display) {
+        self.counters.reject(reason);
+        let total = self.counters.rejected_total();
+        // Log the first rejections of a burst and then every 1000th, so a storm of garbage
+        // is visible in the log without flooding it; every one is counted in the status.
+        if total <= 10 || total % 1000 == 0 {
+            tracing::warn!(
+                robot = %self.robot,
+                ?stream,
+                reason = reason.name(),
+                rejected_total = total,
+                "rejected message: {detail}"
+            );
+        }
+    }
+
+    fn reject_decode(&mut self, stream: Stream, e: &DecodeError) {
+        self.reject(stream, RejectReason::from(e), e);
+    }
+
+    fn reject_invalid(&mut self, stream: Stream, e: &ValidationError) {
+        self.reject(stream, RejectReason::from(e), e);
+    }
+
+    /// Handles a reference payload: decode, validate, keep the newest.
+    pub fn on_reference(&mut self, payload: &[u8]) {
+        let r: ReferenceSample = match decode(payload) {
+            Ok(r) => r,
+            Err(e) => return self.reject_decode(Stream::Reference, &e),
+        };
+        if let Err(e) = self.limits.check_reference(&r) {
+            return self.reject_invalid(Stream::Reference, &e);
+        }
+        if let Err(e) = self.reference_seq.accept(r.seq) {
+            return self.reject_invalid(Stream::Reference, &e);
+        }
+        self.counters.reference_accepted += 1;
+        self.reference.update(r);
+    }
+
+    /// Handles a sensor payload received at wall time `now`: one control step. Returns the
+    /// messages to publish, or nothing when the payload was rejected.
+    pub fn on_sensor(&mut self, payload: &[u8], now: Instant) -> Outgoing<'_> {
+        let sample: SensorSample = match decode(payload) {
+            Ok(s) => s,
+            Err(e) => {
+                self.reject_decode(Stream::Sensors, &e);
+                return Outgoing::default();
+            }
+        };
+        if let Err(e) = self.limits.check_sensor(&sample) {
+            self.reject_invalid(Stream::Sensors, &e);
+            return Outgoing::default();
+        }
+        if let Err(e) = self.sensor_seq.accept(sample.seq) {
+            self.reject_invalid(Stream::Sensors, &e);
+            return Outgoing::default();
+        }
+        self.counters.sensor_accepted += 1;
+
+        // A gap on the plant clock longer than the watchdog, or time running backwards, means
+        // the base restarted or stalled: start the dynamic state afresh (learned weights stay).
+        if let Some(last) = self.last_sample {
+            let jumped =
+                sample.t_ns <= last.t_ns || sample.t_ns - last.t_ns > self.watchdog_plant_ns.max(1);
+            if jumped {
+                tracing::info!(robot = %self.robot, "sensor clock jumped; controller state reset");
+                self.controller.reset();
+            }
+        }
+        self.last_sample = Some(sample);
+        self.last_sample_at = Some(now);
+
+        let previous_mode = self.mode;
+        let (mode, reason, out) = match self.reference.at(sample.t_ns) {
+            None => (
+                ControllerMode::Waiting,
+                ModeReason::NoReference,
+                ControlOutput::default(),
+            ),
+            Some(held) => {
+                let out = self.controller.step(&sample, &held.reference);
+                if out.numerical_fault {
+                    tracing::error!(robot = %self.robot, seq = sample.seq, "numerical fault: controller reset, zero torque");
+                    (ControllerMode::SafeStop, ModeReason::NumericalFault, out)
+                } else if held.stale {
+                    (ControllerMode::Tracking, ModeReason::ReferenceStale, out)
+                } else {
+                    (ControllerMode::Tracking, ModeReason::None, out)
+                }
+            }
+        };
+        if mode != previous_mode || reason != self.reason {
+            tracing::info!(robot = %self.robot, ?mode, ?reason, seq = sample.seq, "mode change");
+        }
+        let mode_changed = mode != previous_mode || reason != self.reason;
+        self.mode = mode;
+        self.reason = reason;
+        self.last_output = out;
+
+        let tau = if mode == ControllerMode::Tracking {
+            out.tau
+        } else {
+            [0.0, 0.0]
+        };
+        encode_into(
+            &TorqueCommand {
+                seq: sample.seq,
+                t_ns: sample.t_ns,
+                tau_l: tau[0],
+                tau_r: tau[1],
+                saturated: if mode == ControllerMode::Tracking {
+                    out.saturated
+                } else {
+                    0
+                },
+                mode,
+            },
+            &mut self.torque_buf,
+        );
+        encode_into(
+            &SlipEstimate {
+                seq: sample.seq,
+                t_ns: sample.t_ns,
+                i_hat_l: out.i_hat[0],
+                i_hat_r: out.i_hat[1],
+                s1: out.s_obs[0],
+                s2: out.s_obs[1],
+                flags: if mode == ControllerMode::Waiting {
+                    out.slip_flags | slip_flags::HELD_LEFT | slip_flags::HELD_RIGHT
+                } else {
+                    out.slip_flags
+                },
+            },
+            &mut self.slip_buf,
+        );
+        self.since_status += 1;
+        let status_due = mode_changed || self.since_status >= self.status_every;
+        self.compute_ns = now.elapsed().as_nanos() as u64;
+        if status_due {
+            self.encode_status();
+        }
+        Outgoing {
+            torque: Some(&self.torque_buf),
+            slip: Some(&self.slip_buf),
+            status: status_due.then_some(&self.status_buf[..]),
+        }
+    }
+
+    /// Watchdog check at wall time `now`. Enters safe-stop (and returns a zero torque and a
+    /// status to publish) when sensor samples have stopped for longer than the watchdog time.
+    /// While in safe-stop, returns a status every `status_every` control periods' worth of
+    /// calls so observers keep seeing why.
+    pub fn on_tick(&mut self, now: Instant) -> Outgoing<'_> {
+        let Some(last_at) = self.last_sample_at else {
+            return Outgoing::default();
+        };
+        let silent = now.saturating_duration_since(last_at) > self.watchdog;
+        if silent && self.mode != ControllerMode::SafeStop {
+            self.mode = ControllerMode::SafeStop;
+            self.reason = ModeReason::SensorTimeout;
+            self.watchdog_trips += 1;
+            // A restarted base or planner may begin again from sequence 0.
+            self.sensor_seq.reset();
+            self.reference_seq.reset();
+            let last = self.last_sample.unwrap_or_default();
+            tracing::warn!(robot = %self.robot, last_seq = last.seq, "sensor watchdog: safe-stop, zero torque");
+            encode_into(
+                &TorqueCommand {
+                    seq: last.seq,
+                    t_ns: last.t_ns,
+                    tau_l: 0.0,
+                    tau_r: 0.0,
+                    saturated: 0,
+                    mode: ControllerMode::SafeStop,
+                },
+                &mut self.torque_buf,
+            );
+            self.since_status = 0;
+            self.encode_status();
+            return Outgoing {
+                torque: Some(&self.torque_buf),
+                slip: None,
+                status: Some(&self.status_buf),
+            };
+        }
+        if self.mode == ControllerMode::SafeStop {
+            self.since_status += 1;
+            if self.since_status >= self.status_every {
+                self.encode_status();
+                return Outgoing {
+                    torque: None,
+                    slip: None,
+                    status: Some(&self.status_buf),
+                };
+            }
+        }
+        Outgoing::default()
+    }
+
+    /// The final zero torque and status at shutdown.
+    pub fn on_shutdown(&mut self) -> Outgoing<'_> {
+        self.mode = ControllerMode::SafeStop;
+        self.reason = ModeReason::Shutdown;
+        let last = self.last_sample.unwrap_or_default();
+        encode_into(
+            &TorqueCommand {
+                seq: last.seq,
+                t_ns: last.t_ns,
+                tau_l: 0.0,
+                tau_r: 0.0,
+                saturated: 0,
+                mode: ControllerMode::SafeStop,
+            },
+            &mut self.torque_buf,
+        );
+        self.encode_status();
+        Outgoing {
+            torque: Some(&self.torque_buf),
+            slip: None,
+            status: Some(&self.status_buf),
+        }
+    }
+
+    /// The status message as a value.
+    pub fn status(&self) -> ControllerStatus {
+        let last = self.last_sample.unwrap_or_default();
+        let o = &self.last_output;
+        ControllerStatus {
+            seq: last.seq,
+            t_ns: last.t_ns,
+            mode: self.mode,
+            reason: self.reason,
+            x_e: o.x_e,
+            y_e: o.y_e,
+            theta_e: o.theta_e,
+            s_l: o.s[0],
+            s_r: o.s[1],
+            u_hat_l: o.u_hat[0],
+            u_hat_r: o.u_hat[1],
+            compute_ns: self.compute_ns,
+            watchdog_trips: self.watchdog_trips,
+            counters: self.counters,
+        }
+    }
+
+    fn encode_status(&mut self) {
+        self.since_status = 0;
+        let status = self.status();
+        encode_into(&status, &mut self.status_buf);
+    }
+}

@@ -1,0 +1,185 @@
+//! `wmr-plant`: run a scenario's simulated robot against a controller over Zenoh.
+//!
+//! ```text
+//! wmr-plant --scenario sim-plant/scenarios/paper-circle-slip.toml [--clock lockstep|realtime]
+//!     [--robot ID] [--zenoh-config FILE | --zenoh-connect EP ...] [--csv FILE] [--json]
+//! ```
+//! Prints the result table (and with `--json` one JSON object as the last stdout line).
+//! Exit code 0 on a completed run, 1 when the controller is missing or the run failed, 2 on
+//! bad arguments.
+
+use std::io::IsTerminal;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::{Duration, Instant};
+
+use clap::{Parser, ValueEnum};
+use wmr_link::{open_session, Role, ZenohArgs};
+use wmr_plant::link::PlantLink;
+use wmr_plant::report::{render, PlantSummary};
+use wmr_plant::{lockstep, realtime};
+use wmr_sim::{Scenario, Simulation};
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum Clock {
+    /// Step only when the torque answering the last sample has arrived (deterministic).
+    Lockstep,
+    /// Step on the wall clock at the scenario rate, zero-order hold on the torque.
+    Realtime,
+}
+
+#[derive(Debug, Parser)]
+#[command(
+    name = "wmr-plant",
+    version,
+    about = "wmr-slip simulated robot over Zenoh"
+)]
+struct Args {
+    /// Scenario TOML file.
+    #[arg(long, value_name = "FILE")]
+    scenario: PathBuf,
+    /// Stepping clock.
+    #[arg(long, value_enum, default_value = "lockstep")]
+    clock: Clock,
+    /// Robot id.
+    #[arg(long, default_value = "r1")]
+    robot: String,
+    /// Replace the scenario's duration [s].
+    #[arg(long, value_name = "SECONDS")]
+    duration_s: Option<f64>,
+    /// Write the time series to this CSV file.
+    #[arg(long, value_name = "FILE")]
+    csv: Option<PathBuf>,
+    /// Print the summary as one JSON object on the last stdout line.
+    #[arg(long)]
+    json: bool,
+    /// Give up when the controller is silent this long [s].
+    #[arg(long, default_value_t = 10.0)]
+    timeout_s: f64,
+    /// Lockstep: send a sample again after this long without an answer [ms].
+    #[arg(long, default_value_t = 20)]
+    retry_ms: u64,
+    #[command(flatten)]
+    zenoh: ZenohArgs,
+}
+
+fn progress_printer(enabled: bool) -> impl FnMut(&Simulation) {
+    let start = Instant::now();
+    let mut next = start + Duration::from_secs(2);
+    move |sim: &Simulation| {
+        if !enabled || Instant::now() < next {
+            return;
+        }
+        next += Duration::from_secs(1);
+        let wall = start.elapsed().as_secs_f64();
+        eprint!(
+            "\r  t = {:6.2} s / {:.1} s   {:7.0} steps/s   ",
+            sim.time(),
+            sim.scenario().duration_s,
+            sim.step_index() as f64 / wall
+        );
+    }
+}
+
+async fn run(args: Args) -> Result<PlantSummary, String> {
+    wmr_protocol::keys::check_robot_id(&args.robot).map_err(|e| e.to_string())?;
+    let mut scenario = Scenario::load(&args.scenario).map_err(|e| e.to_string())?;
+    if let Some(d) = args.duration_s {
+        if !(d.is_finite() && d > 0.0) {
+            return Err(format!("--duration-s {d} must be > 0"));
+        }
+        scenario.duration_s = d;
+    }
+    let mut sim = Simulation::new(&scenario).map_err(|e| e.to_string())?;
+    let session = open_session(&args.zenoh, Role::Client)
+        .await
+        .map_err(|e| e.to_string())?;
+    let mut link = PlantLink::declare(&session, &args.robot)
+        .await
+        .map_err(|e| e.to_string())?;
+    let timeout = Duration::from_secs_f64(args.timeout_s.max(0.1));
+    if !link.wait_for_controller(timeout).await {
+        return Err(format!(
+            "no controller for robot {:?} appeared within {} s (liveliness wmr/{}/alive/controller)",
+            args.robot, args.timeout_s, args.robot
+        ));
+    }
+    let controller = link
+        .controller_name()
+        .await
+        .unwrap_or_else(|| "unknown".into());
+    tracing::info!(robot = %args.robot, %controller, scenario = %scenario.name, "controller found, running");
+    let start = Instant::now();
+    let tty = std::io::stderr().is_terminal();
+    let stats = tokio::task::block_in_place(|| match args.clock {
+        Clock::Lockstep => lockstep::run(
+            &mut sim,
+            &mut link,
+            lockstep::LockstepOptions {
+                timeout,
+                retry: Duration::from_millis(args.retry_ms.max(1)),
+            },
+            progress_printer(tty),
+        )
+        .map_err(|e| e.to_string()),
+        Clock::Realtime => Ok(realtime::run(&mut sim, &mut link, progress_printer(tty))),
+    });
+    if tty {
+        eprintln!();
+    }
+    let stats = stats?;
+    let wall_s = start.elapsed().as_secs_f64();
+    if let Some(csv) = &args.csv {
+        sim.write_csv(csv)
+            .map_err(|e| format!("{}: {e}", csv.display()))?;
+    }
+    drop(link);
+    let _ = session.close().await;
+    Ok(PlantSummary {
+        eval: sim.summary(&controller, wall_s),
+        loop_stats: stats,
+    })
+}
+
+fn main() -> ExitCode {
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env()
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn")),
+        )
+        .with_writer(std::io::stderr)
+        .init();
+    let args = Args::parse();
+    let json = args.json;
+    let runtime = match tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+    {
+        Ok(r) => r,
+        Err(e) => {
+            eprintln!("wmr-plant: tokio runtime: {e}");
+            return ExitCode::FAILURE;
+        }
+    };
+    match runtime.block_on(run(args)) {
+        Ok(summary) => {
+            print!("{}", render(&summary));
+            if json {
+                println!(
+                    "{}",
+                    serde_json::to_string(&summary).expect("summary is plain data")
+                );
+            }
+            if summary.eval.diverged {
+                eprintln!("wmr-plant: the run diverged");
+                return ExitCode::FAILURE;
+            }
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("wmr-plant: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}

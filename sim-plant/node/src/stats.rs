@@ -1,0 +1,80 @@
+//! Statistics of the plant's loop: torque round-trip times (HDR histogram), late and missing
+//! commands, retransmissions, and in real-time mode the wake-up jitter of the period.
+
+use hdrhistogram::Histogram;
+use serde::Serialize;
+
+/// Percentiles of one histogram [µs].
+#[derive(Debug, Clone, Copy, Default, Serialize, PartialEq)]
+pub struct Percentiles {
+    /// Samples.
+    pub n: u64,
+    /// Median [µs].
+    pub p50_us: f64,
+    /// 90th percentile [µs].
+    pub p90_us: f64,
+    /// 99th percentile [µs].
+    pub p99_us: f64,
+    /// 99.9th percentile [µs].
+    pub p999_us: f64,
+    /// Maximum [µs].
+    pub max_us: f64,
+}
+
+/// A latency histogram in nanoseconds, 1 ns to 10 s, 3 significant digits.
+#[derive(Debug, Clone)]
+pub struct Latency(Histogram<u64>);
+
+impl Default for Latency {
+    fn default() -> Self {
+        Latency(Histogram::new_with_bounds(1, 10_000_000_000, 3).expect("static bounds are valid"))
+    }
+}
+
+impl Latency {
+    /// Records one duration [ns] (clamped into the histogram's range).
+    pub fn record_ns(&mut self, ns: u64) {
+        self.0.saturating_record(ns.max(1));
+    }
+
+    /// Percentiles in microseconds.
+    pub fn percentiles(&self) -> Percentiles {
+        let h = &self.0;
+        let us = |q: f64| h.value_at_quantile(q) as f64 / 1000.0;
+        Percentiles {
+            n: h.len(),
+            p50_us: us(0.5),
+            p90_us: us(0.9),
+            p99_us: us(0.99),
+            p999_us: us(0.999),
+            max_us: h.max() as f64 / 1000.0,
+        }
+    }
+}
+
+/// Loop statistics printed beside the evaluation summary.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct LoopStats {
+    /// `lockstep` or `realtime`.
+    pub clock: String,
+    /// Steps run.
+    pub steps: u64,
+    /// Steps per second of wall time.
+    pub steps_per_s: f64,
+    /// Sensor sample out → torque in [µs].
+    pub rtt: Percentiles,
+    /// Real-time only: commands that arrived after their period ended (older torque held).
+    pub late: u64,
+    /// Commands that never arrived.
+    pub missing: u64,
+    /// Lockstep only: sensor samples sent again while waiting for a (restarted) controller.
+    pub retransmits: u64,
+    /// Torque payloads that did not decode.
+    pub rejected: u64,
+    /// Real-time only: lateness of each period's wake-up against its deadline [µs].
+    pub wake_jitter: Option<Percentiles>,
+    /// Real-time only: periods whose wake-up was a whole period or more late.
+    pub overruns: u64,
+    /// Real-time only: fraction of steps whose torque missed its period (late + missing).
+    pub deadline_miss_ratio: Option<f64>,
+}
