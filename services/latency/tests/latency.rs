@@ -1,0 +1,77 @@
+//! Runs `wmr-latency` for a few hundred samples against a real `wmr-controller` process (and
+//! its own `--pong` process) over real Zenoh sessions, and checks the JSON it prints. No
+//! timing is asserted: this is a benchmark tool, the test only proves it measures.
+
+use std::path::PathBuf;
+use std::process::Command;
+
+fn controller_bin() -> PathBuf {
+    let me = PathBuf::from(env!("CARGO_BIN_EXE_wmr-latency"));
+    let bin = me.with_file_name("wmr-controller");
+    assert!(
+        bin.exists(),
+        "{} is missing: build it first (cargo build --release -p wmr-controller, or run \
+         cargo test -p wmr-controller -p wmr-latency together)",
+        bin.display()
+    );
+    bin
+}
+
+fn run(extra: &[&str]) -> serde_json::Value {
+    let out = Command::new(env!("CARGO_BIN_EXE_wmr-latency"))
+        .args(["--samples", "300", "--warmup", "50", "--json"])
+        .args(["--controller-bin", controller_bin().to_str().unwrap()])
+        .args(extra)
+        .output()
+        .expect("wmr-latency runs");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "wmr-latency failed: {}\nstdout:\n{stdout}\nstderr:\n{}",
+        out.status,
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let last = stdout.lines().last().expect("some output");
+    serde_json::from_str(last).unwrap_or_else(|e| panic!("last line is not JSON ({e}): {last}"))
+}
+
+fn check_shape(v: &serde_json::Value) {
+    for side in ["loop", "raw"] {
+        let s = &v[side];
+        for k in ["p50_us", "p90_us", "p99_us", "p999_us", "max_us"] {
+            let x = s[k]
+                .as_f64()
+                .unwrap_or_else(|| panic!("{side}.{k} missing: {v}"));
+            assert!(x > 0.0, "{side}.{k} = {x}");
+        }
+        assert!(s["p50_us"].as_f64() <= s["p99_us"].as_f64(), "{side}: {s}");
+        assert!(s["p99_us"].as_f64() <= s["max_us"].as_f64(), "{side}: {s}");
+        let n = s["n"].as_u64().expect("n");
+        let lost = s["lost"].as_u64().expect("lost");
+        assert_eq!(
+            n + lost,
+            300,
+            "{side}: every measured sample is counted once: {s}"
+        );
+        assert_eq!(lost, 0, "{side}: no answer lost on loopback: {s}");
+    }
+    for k in ["ratio_p50", "ratio_p99"] {
+        assert!(v[k].as_f64().is_some_and(|r| r > 0.0), "{k}: {v}");
+    }
+    assert_eq!(v["controller"], "fwnn-smo", "{v}");
+}
+
+#[test]
+fn tcp_loop_and_raw_ping_pong_report_every_sample() {
+    let v = run(&[]);
+    check_shape(&v);
+    assert_eq!(v["transport"], "tcp");
+}
+
+#[test]
+fn unix_socket_and_thread_dispatch_work_too() {
+    let v = run(&["--transport", "unix", "--dispatch", "thread"]);
+    check_shape(&v);
+    assert_eq!(v["transport"], "unix");
+    assert_eq!(v["dispatch"], "thread");
+}
