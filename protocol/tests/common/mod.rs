@@ -61,7 +61,7 @@ pub fn examples() -> Vec<(&'static str, Vec<u8>, serde_json::Value)> {
             &TorqueCommand {
                 seq: 1234,
                 t_ns: 1_234_000_000,
-                tau_l: 0.7071067811865476,
+                tau_l: std::f64::consts::FRAC_1_SQRT_2,
                 tau_r: -5.0,
                 saturated: saturation::RIGHT,
                 mode: ControllerMode::Tracking,

@@ -1,0 +1,40 @@
+//! The shipped default configuration parses, and its control law is the working default gain
+//! set of the control core (so the documented file and the code cannot drift apart).
+
+use std::path::Path;
+
+use wmr_controller::config::ServiceConfig;
+
+fn default_file() -> std::path::PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("config/default.toml")
+}
+
+#[test]
+fn default_toml_is_the_built_in_default() {
+    if std::env::var_os("WMR_WRITE_DEFAULT_CONFIG").is_some() {
+        let text = toml::to_string_pretty(&ServiceConfig::default()).unwrap();
+        std::fs::write(default_file(), text).unwrap();
+    }
+    let loaded = ServiceConfig::load(&default_file()).unwrap();
+    let built_in = ServiceConfig::default();
+    assert_eq!(loaded.controller, built_in.controller);
+    assert_eq!(loaded.limits, built_in.limits);
+    assert_eq!(loaded.service.robots, built_in.service.robots);
+    assert_eq!(loaded.service.watchdog_periods, 5);
+}
+
+#[test]
+fn unknown_keys_and_bad_values_are_refused_with_the_file_name() {
+    let dir = std::env::temp_dir().join(format!("wmr-config-test-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let bad = dir.join("bad.toml");
+    std::fs::write(&bad, "[service]\nrobts = [\"r1\"]\n").unwrap();
+    let e = ServiceConfig::load(&bad).unwrap_err().to_string();
+    assert!(e.contains("bad.toml") && e.contains("robts"), "{e}");
+    std::fs::write(&bad, "[service]\nrobots = [\"a/b\"]\n").unwrap();
+    let e = ServiceConfig::load(&bad).unwrap_err().to_string();
+    assert!(e.contains("a/b"), "{e}");
+    std::fs::write(&bad, "[service]\nwatchdog_periods = 0\n").unwrap();
+    assert!(ServiceConfig::load(&bad).is_err());
+    std::fs::remove_dir_all(&dir).unwrap();
+}
