@@ -168,6 +168,23 @@ impl SequenceGuard {
         }
     }
 
+    /// As [`SequenceGuard::accept`], but when `allow_restart` also accepts a number *below* the
+    /// last one as a restarted peer beginning again (a duplicate of the last one is still
+    /// refused, so a retransmission is never processed twice).
+    pub fn accept_or_restart(
+        &mut self,
+        seq: u64,
+        allow_restart: bool,
+    ) -> Result<(), ValidationError> {
+        match self.last {
+            Some(last) if allow_restart && seq < last => {
+                self.last = Some(seq);
+                Ok(())
+            }
+            _ => self.accept(seq),
+        }
+    }
+
     /// Forgets the stream, so that a restarted peer may begin again from any number.
     pub fn reset(&mut self) {
         self.last = None;
@@ -232,5 +249,13 @@ mod tests {
         assert!(g.accept(9).is_ok());
         g.reset();
         assert!(g.accept(0).is_ok());
+        assert!(g.accept(7).is_ok());
+        assert!(
+            g.accept_or_restart(7, true).is_err(),
+            "a duplicate is never a restart"
+        );
+        assert!(g.accept_or_restart(2, false).is_err());
+        assert!(g.accept_or_restart(2, true).is_ok());
+        assert_eq!(g.last(), Some(2));
     }
 }

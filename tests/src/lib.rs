@@ -248,3 +248,98 @@ pub fn num(v: &Value, path: &str) -> f64 {
     cur.as_f64()
         .unwrap_or_else(|| panic!("{path} missing in {v}"))
 }
+
+/// A test's own Zenoh session on the controller's endpoint, recording what the controller
+/// publishes for one robot (arrival time and decoded message).
+pub struct Observer {
+    /// The tokio runtime the session lives on.
+    pub rt: tokio::runtime::Runtime,
+    /// The session.
+    pub session: zenoh::Session,
+    /// Torque commands received.
+    pub torques: std::sync::Arc<std::sync::Mutex<Vec<(Instant, wmr_protocol::TorqueCommand)>>>,
+    /// Status messages received.
+    pub statuses: std::sync::Arc<std::sync::Mutex<Vec<(Instant, wmr_protocol::ControllerStatus)>>>,
+    _subs: Vec<zenoh::pubsub::Subscriber<()>>,
+}
+
+impl Observer {
+    /// Connects to `endpoint` and subscribes to `robot`'s torque and status.
+    pub fn connect(endpoint: &str, robot: &str) -> Observer {
+        use wmr_protocol::{decode, keys};
+        let rt = tokio::runtime::Builder::new_multi_thread()
+            .worker_threads(1)
+            .enable_all()
+            .build()
+            .unwrap();
+        let args = wmr_link::ZenohArgs {
+            zenoh_connect: vec![endpoint.to_string()],
+            ..Default::default()
+        };
+        let session = rt
+            .block_on(wmr_link::open_session(&args, wmr_link::Role::Client))
+            .expect("test session");
+        let torques = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
+        let statuses = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
+        let (t, s) = (torques.clone(), statuses.clone());
+        let subs = rt.block_on(async {
+            let a = session
+                .declare_subscriber(keys::torque(robot))
+                .callback(move |x| {
+                    if let Ok(m) = decode(&x.payload().to_bytes()) {
+                        t.lock().unwrap().push((Instant::now(), m));
+                    }
+                })
+                .await
+                .unwrap();
+            let b = session
+                .declare_subscriber(keys::status(robot))
+                .callback(move |x| {
+                    if let Ok(m) = decode(&x.payload().to_bytes()) {
+                        s.lock().unwrap().push((Instant::now(), m));
+                    }
+                })
+                .await
+                .unwrap();
+            vec![a, b]
+        });
+        Observer {
+            rt,
+            session,
+            torques,
+            statuses,
+            _subs: subs,
+        }
+    }
+
+    /// Queries the controller's `config` queryable for `robot` and parses the JSON reply.
+    pub fn query_config(&self, robot: &str) -> Value {
+        self.rt.block_on(async {
+            let replies = self
+                .session
+                .get(wmr_protocol::keys::config(robot))
+                .timeout(Duration::from_secs(5))
+                .await
+                .expect("query");
+            let reply = replies.recv_async().await.expect("a reply");
+            let sample = reply.result().expect("ok reply");
+            serde_json::from_slice(&sample.payload().to_bytes()).expect("JSON reply")
+        })
+    }
+
+    /// Waits until `pred` holds for the torques received, at most `timeout`.
+    pub fn wait_torques(
+        &self,
+        timeout: Duration,
+        pred: impl Fn(&[(Instant, wmr_protocol::TorqueCommand)]) -> bool,
+    ) -> bool {
+        let deadline = Instant::now() + timeout;
+        while Instant::now() < deadline {
+            if pred(&self.torques.lock().unwrap()) {
+                return true;
+            }
+            std::thread::sleep(Duration::from_millis(2));
+        }
+        false
+    }
+}

@@ -45,6 +45,10 @@ pub struct RobotLoop {
     reason: ModeReason,
     counters: MessageCounters,
     watchdog_trips: u64,
+    /// The sensor watchdog fired since the last accepted sensor sample / reference: a
+    /// sequence number below the last one is then a restarted peer, not a stale message.
+    sensor_restart_allowed: bool,
+    reference_restart_allowed: bool,
     last_sample: Option<SensorSample>,
     last_sample_at: Option<Instant>,
     last_output: ControlOutput,
@@ -81,6 +85,8 @@ impl RobotLoop {
             reason: ModeReason::NoSensorData,
             counters: MessageCounters::default(),
             watchdog_trips: 0,
+            sensor_restart_allowed: false,
+            reference_restart_allowed: false,
             last_sample: None,
             last_sample_at: None,
             last_output: ControlOutput::default(),
@@ -155,9 +161,18 @@ impl RobotLoop {
         if let Err(e) = self.limits.check_reference(&r) {
             return self.reject_invalid(Stream::Reference, &e);
         }
-        if let Err(e) = self.reference_seq.accept(r.seq) {
+        // A planner restarted while the base kept running shows up as a stale reference.
+        let stale = self
+            .last_sample
+            .and_then(|s| self.reference.at(s.t_ns))
+            .is_some_and(|h| h.stale);
+        if let Err(e) = self
+            .reference_seq
+            .accept_or_restart(r.seq, self.reference_restart_allowed || stale)
+        {
             return self.reject_invalid(Stream::Reference, &e);
         }
+        self.reference_restart_allowed = false;
         self.counters.reference_accepted += 1;
         self.reference.update(r);
     }
@@ -176,10 +191,14 @@ impl RobotLoop {
             self.reject_invalid(Stream::Sensors, &e);
             return Outgoing::default();
         }
-        if let Err(e) = self.sensor_seq.accept(sample.seq) {
+        if let Err(e) = self
+            .sensor_seq
+            .accept_or_restart(sample.seq, self.sensor_restart_allowed)
+        {
             self.reject_invalid(Stream::Sensors, &e);
             return Outgoing::default();
         }
+        self.sensor_restart_allowed = false;
         self.counters.sensor_accepted += 1;
 
         // A gap on the plant clock longer than the watchdog, or time running backwards, means
@@ -284,9 +303,10 @@ impl RobotLoop {
             self.mode = ControllerMode::SafeStop;
             self.reason = ModeReason::SensorTimeout;
             self.watchdog_trips += 1;
-            // A restarted base or planner may begin again from sequence 0.
-            self.sensor_seq.reset();
-            self.reference_seq.reset();
+            // A restarted base or planner may begin again from sequence 0 (but a
+            // retransmission of the last sample is still a duplicate).
+            self.sensor_restart_allowed = true;
+            self.reference_restart_allowed = true;
             let last = self.last_sample.unwrap_or_default();
             tracing::warn!(robot = %self.robot, last_seq = last.seq, "sensor watchdog: safe-stop, zero torque");
             encode_into(
@@ -372,5 +392,96 @@ impl RobotLoop {
         self.since_status = 0;
         let status = self.status();
         encode_into(&status, &mut self.status_buf);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use wmr_protocol::{encode, sensor_valid};
+
+    fn sample(seq: u64) -> Vec<u8> {
+        encode(&SensorSample {
+            seq,
+            t_ns: seq * 1_000_000,
+            omega_l: 20.0,
+            omega_r: 20.0,
+            v: 1.0,
+            x: 1.0,
+            theta: 1.5,
+            valid: sensor_valid::ALL,
+            ..Default::default()
+        })
+    }
+
+    fn reference(seq: u64) -> Vec<u8> {
+        encode(&ReferenceSample {
+            seq,
+            t_ns: seq * 1_000_000,
+            x_r: 1.0,
+            theta_r: 1.5,
+            v_r: 1.0,
+            ..Default::default()
+        })
+    }
+
+    fn torque(out: &Outgoing<'_>) -> TorqueCommand {
+        decode(out.torque.expect("a torque")).unwrap()
+    }
+
+    #[test]
+    fn waits_for_a_reference_then_tracks() {
+        let mut lp = RobotLoop::new("r1", &ServiceConfig::default()).unwrap();
+        let now = Instant::now();
+        let t = torque(&lp.on_sensor(&sample(0), now));
+        assert_eq!(
+            (t.mode, t.tau_l, t.tau_r),
+            (ControllerMode::Waiting, 0.0, 0.0)
+        );
+        lp.on_reference(&reference(1));
+        let t = torque(&lp.on_sensor(&sample(1), now));
+        assert_eq!(t.mode, ControllerMode::Tracking);
+        assert_eq!(t.seq, 1);
+    }
+
+    #[test]
+    fn after_a_watchdog_trip_a_duplicate_is_refused_but_a_restart_is_accepted() {
+        let mut lp = RobotLoop::new("r1", &ServiceConfig::default()).unwrap();
+        let t0 = Instant::now();
+        lp.on_reference(&reference(5));
+        assert!(lp.on_sensor(&sample(5), t0).torque.is_some());
+        let later = t0 + Duration::from_millis(50);
+        let trip = torque(&lp.on_tick(later));
+        assert_eq!(trip.mode, ControllerMode::SafeStop);
+        assert_eq!(
+            lp.mode(),
+            (ControllerMode::SafeStop, ModeReason::SensorTimeout)
+        );
+        // The plant retransmits the same sample: still a duplicate.
+        assert!(lp.on_sensor(&sample(5), later).torque.is_none());
+        assert_eq!(lp.counters().stale_sequence, 1);
+        // A restarted base from sequence 0 is accepted, and control resumes.
+        lp.on_reference(&reference(0));
+        assert_eq!(lp.counters().reference_accepted, 2);
+        let t = torque(&lp.on_sensor(&sample(0), later));
+        assert_eq!(t.mode, ControllerMode::Tracking);
+        assert_eq!(lp.watchdog_trips(), 1);
+    }
+
+    #[test]
+    fn nan_and_garbage_are_counted_and_never_reach_a_torque() {
+        let mut lp = RobotLoop::new("r1", &ServiceConfig::default()).unwrap();
+        let now = Instant::now();
+        let mut nan = SensorSample::default();
+        nan.valid = sensor_valid::ALL;
+        nan.omega_l = f64::NAN;
+        assert!(lp.on_sensor(&encode(&nan), now).torque.is_none());
+        assert!(lp.on_sensor(b"not a payload at all", now).torque.is_none());
+        assert!(lp.on_sensor(&sample(1)[..20], now).torque.is_none());
+        let c = lp.counters();
+        assert_eq!(
+            (c.non_finite, c.bad_magic, c.truncated, c.sensor_accepted),
+            (1, 1, 1, 0)
+        );
     }
 }
