@@ -91,22 +91,29 @@ impl PlantLink {
     }
 
     /// Publishes one step: the reference first, then the sensor sample (same priority, same
-    /// session, so they arrive in this order), then the truth.
-    pub fn publish_step(&mut self, s: &SensorSample, r: &ReferenceSample, t: &PlantTruth) {
-        encode_into(r, &mut self.buf);
-        let _ = self.reference.put(&self.buf[..]).wait();
-        encode_into(s, &mut self.buf);
-        let _ = self.sensors.put(&self.buf[..]).wait();
+    /// session, so they arrive in this order), then the truth. Returns when the sensor sample
+    /// left: just before its `put`, the start of the round trip sample → torque.
+    pub fn publish_step(
+        &mut self,
+        s: &SensorSample,
+        r: &ReferenceSample,
+        t: &PlantTruth,
+    ) -> Instant {
+        let sent = self.republish(s, r);
         encode_into(t, &mut self.buf);
         let _ = self.truth.put(&self.buf[..]).wait();
+        sent
     }
 
     /// Re-publishes a step's reference and sensor sample (a restarted controller needs them).
-    pub fn republish(&mut self, s: &SensorSample, r: &ReferenceSample) {
+    /// Returns when the sensor sample left (just before its `put`).
+    pub fn republish(&mut self, s: &SensorSample, r: &ReferenceSample) -> Instant {
         encode_into(r, &mut self.buf);
         let _ = self.reference.put(&self.buf[..]).wait();
         encode_into(s, &mut self.buf);
+        let sent = Instant::now();
         let _ = self.sensors.put(&self.buf[..]).wait();
+        sent
     }
 
     /// Waits until a controller's liveliness token for the robot is present.

@@ -52,8 +52,8 @@ pub fn run(
     let start = Instant::now();
     while !sim.is_done() {
         let (s, r, t) = sim.sample();
-        link.publish_step(&s, &r, &t);
-        let sent = Instant::now();
+        // Stamped just before the sensor sample's put (not after the truth's).
+        let sent = link.publish_step(&s, &r, &t);
         let mut last_send = sent;
         let tau = loop {
             match link.torques.recv_timeout(opts.retry) {
@@ -74,8 +74,7 @@ pub fn run(
                 });
             }
             if last_send.elapsed() >= opts.retry {
-                link.republish(&s, &r);
-                last_send = Instant::now();
+                last_send = link.republish(&s, &r);
                 stats.retransmits += 1;
             }
         };

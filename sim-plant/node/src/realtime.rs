@@ -34,8 +34,7 @@ pub fn run(
     while !sim.is_done() {
         let (s, r, t) = sim.sample();
         let k = s.seq as usize;
-        sent_at[k] = Some(Instant::now());
-        link.publish_step(&s, &r, &t);
+        sent_at[k] = Some(link.publish_step(&s, &r, &t));
         let deadline = deadline_of(k);
         let now = Instant::now();
         if deadline > now {
