@@ -117,9 +117,16 @@ struct Args {
     /// Print the result as one JSON object on the last stdout line.
     #[arg(long)]
     json: bool,
+    /// Also measure a plain kernel TCP ping-pong (std::net, TCP_NODELAY, blocking reads, same
+    /// payload sizes) to a third process in the same run: the floor under Zenoh.
+    #[arg(long)]
+    kernel: bool,
     /// Run as the echo process of the raw ping-pong.
     #[arg(long, hide = true)]
     pong: bool,
+    /// Run as the echo process of the kernel TCP ping-pong (prints its port).
+    #[arg(long, hide = true)]
+    pong_tcp: bool,
     /// Key suffix of the raw ping-pong (`wmr-latency/KEY/{ping,pong}`).
     #[arg(long, hide = true, default_value = "default")]
     pong_key: String,
@@ -179,6 +186,25 @@ fn run_pong(args: &Args) -> Result<(), String> {
     loop {
         std::thread::park();
     }
+}
+
+/// `--pong-tcp`: a plain TCP echo on 127.0.0.1 (port printed on stdout): read a ping, write a
+/// pong of a torque command's size, one connection, until it closes.
+fn run_pong_tcp() -> Result<(), String> {
+    use std::io::{Read, Write};
+    let l = std::net::TcpListener::bind("127.0.0.1:0").map_err(|e| format!("bind: {e}"))?;
+    println!("{}", l.local_addr().map_err(|e| e.to_string())?.port());
+    let (mut c, _) = l.accept().map_err(|e| format!("accept: {e}"))?;
+    c.set_nodelay(true).map_err(|e| e.to_string())?;
+    let mut ping = [0u8; PING_LEN];
+    let mut pong = [0u8; PONG_LEN];
+    while c.read_exact(&mut ping).is_ok() {
+        pong[..8].copy_from_slice(&ping[..8]);
+        if c.write_all(&pong).is_err() {
+            break;
+        }
+    }
+    Ok(())
 }
 
 /// A child process killed when dropped.
@@ -388,6 +414,9 @@ struct Report {
     #[serde(rename = "loop")]
     loop_: Side,
     raw: Side,
+    /// With `--kernel`: plain kernel TCP ping-pong, same sizes, same ticks.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    kernel: Option<Side>,
     ratio_p50: f64,
     ratio_p99: f64,
     ratio_p999: f64,
@@ -480,6 +509,32 @@ fn run(args: &Args) -> Result<Report, String> {
     ];
     a.extend(zargs_common.iter().cloned());
     let mut pong = spawn(&me, &a, args.child_logs, "wmr-latency --pong")?;
+    let mut kernel_pong = Guard(None, "wmr-latency --pong-tcp");
+    let mut kernel_conn = None;
+    if args.kernel {
+        use std::io::BufRead;
+        let mut child = Command::new(&me)
+            .arg("--pong-tcp")
+            .stdin(Stdio::null())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::null())
+            .spawn()
+            .map_err(|e| format!("{}: {e}", me.display()))?;
+        let mut line = String::new();
+        let out = child.stdout.take().expect("piped");
+        kernel_pong = Guard(Some(child), "wmr-latency --pong-tcp");
+        std::io::BufReader::new(out)
+            .read_line(&mut line)
+            .map_err(|e| format!("--pong-tcp: {e}"))?;
+        let port: u16 = line
+            .trim()
+            .parse()
+            .map_err(|e| format!("--pong-tcp port {line:?}: {e}"))?;
+        let c = std::net::TcpStream::connect(("127.0.0.1", port))
+            .map_err(|e| format!("connect: {e}"))?;
+        c.set_nodelay(true).map_err(|e| e.to_string())?;
+        kernel_conn = Some(c);
+    }
 
     // This process: a session of the plant's kind, connected to both.
     let mut zargs = args.zenoh.clone();
@@ -565,6 +620,7 @@ fn run(args: &Args) -> Result<Report, String> {
     let timeout = Duration::from_millis(args.answer_timeout_ms.max(1));
     let mut h_loop = Latency::default();
     let mut h_raw = Latency::default();
+    let mut h_kernel = Latency::default();
     let (mut lost_loop, mut lost_raw) = (0u64, 0u64);
     let mut buf = Vec::with_capacity(128);
     let mut ping_buf = [0u8; PING_LEN];
@@ -617,6 +673,19 @@ fn run(args: &Args) -> Result<Report, String> {
                 }
             }
         }
+        if let Some(c) = &mut kernel_conn {
+            use std::io::{Read, Write};
+            let mut pong_buf = [0u8; PONG_LEN];
+            ping_buf[..8].copy_from_slice(&i.to_le_bytes());
+            let sent = Instant::now();
+            c.write_all(&ping_buf)
+                .map_err(|e| format!("kernel ping: {e}"))?;
+            c.read_exact(&mut pong_buf)
+                .map_err(|e| format!("kernel pong: {e}"))?;
+            if recording {
+                h_kernel.record_ns(sent.elapsed().as_nanos() as u64);
+            }
+        }
         next += period;
         let now = Instant::now();
         if next > now {
@@ -636,6 +705,8 @@ fn run(args: &Args) -> Result<Report, String> {
     let _ = session.close().wait();
     controller.stop();
     pong.stop();
+    drop(kernel_conn);
+    kernel_pong.stop();
     if let Some(f) = controller_file {
         let _ = std::fs::remove_file(f);
     }
@@ -666,6 +737,12 @@ fn run(args: &Args) -> Result<Report, String> {
             bytes_out: PING_LEN,
             bytes_in: PONG_LEN,
         },
+        kernel: args.kernel.then(|| Side {
+            p: h_kernel.percentiles(),
+            lost: 0,
+            bytes_out: PING_LEN,
+            bytes_in: PONG_LEN,
+        }),
         controller_cpu_pct,
         wall_s,
     })
@@ -699,6 +776,9 @@ fn render(r: &Report) -> String {
     out += "side        n   p50[us]   p90[us]   p99[us] p99.9[us]   max[us]  lost\n";
     out += &row("loop", &r.loop_);
     out += &row("raw", &r.raw);
+    if let Some(k) = &r.kernel {
+        out += &row("tcp", k);
+    }
     out += &format!(
         "ratio loop/raw: p50 {:.2}x  p99 {:.2}x  p99.9 {:.2}x\n",
         r.ratio_p50, r.ratio_p99, r.ratio_p999
@@ -718,6 +798,15 @@ fn main() -> ExitCode {
         .with_writer(std::io::stderr)
         .init();
     let args = Args::parse();
+    if args.pong_tcp {
+        return match run_pong_tcp() {
+            Ok(()) => ExitCode::SUCCESS,
+            Err(e) => {
+                eprintln!("wmr-latency --pong-tcp: {e}");
+                ExitCode::FAILURE
+            }
+        };
+    }
     if args.pong {
         return match run_pong(&args) {
             Ok(()) => ExitCode::SUCCESS,

@@ -63,9 +63,10 @@ fn check_shape(v: &serde_json::Value) {
 
 #[test]
 fn tcp_loop_and_raw_ping_pong_report_every_sample() {
-    let v = run(&[]);
+    let v = run(&["--kernel"]);
     check_shape(&v);
     assert_eq!(v["transport"], "tcp");
+    assert_eq!(v["kernel"]["n"], 300, "{v}");
 }
 
 #[test]
