@@ -72,17 +72,27 @@ fn run_with_restart(tag: &str, warm: bool) -> Restarted {
     ctrl.kill9();
     let kill_seq = obs.torques.lock().unwrap().last().unwrap().1.seq;
     let file_ckpt = ckpt.join("r1.fwnn.json");
-    assert!(file_ckpt.exists(), "a periodic checkpoint was written before the crash");
+    assert!(
+        file_ckpt.exists(),
+        "a periodic checkpoint was written before the crash"
+    );
     if !warm {
         std::fs::remove_dir_all(&ckpt).unwrap();
     }
     std::thread::sleep(Duration::from_millis(200));
     let ctrl = ControllerProc::start(&endpoint, &["--config", config.to_str().unwrap()]);
     let run = finish_plant(plant, Duration::from_secs(240));
-    assert!(run.status.success(), "plant run failed after restart: {}", run.stdout);
+    assert!(
+        run.status.success(),
+        "plant run failed after restart: {}",
+        run.stdout
+    );
     assert!(ctrl.stop().success());
     let summary = run.summary.unwrap();
-    assert!(num(&summary, "loop.retransmits") >= 1.0, "the waiting sample was sent again");
+    assert!(
+        num(&summary, "loop.retransmits") >= 1.0,
+        "the waiting sample was sent again"
+    );
     let after = errors_after(&csv, kill_seq as usize);
     let _ = std::fs::remove_dir_all(&dir);
     Restarted {
@@ -102,7 +112,10 @@ fn a_killed_controller_restarts_and_the_run_finishes_on_track() {
         assert_eq!(num(s, "steps"), 20_000.0);
         // The restart costs a transient (observer and integrators start again), but the
         // run stays within the noisy-sensor thresholds of the control core.
-        assert!(num(s, "max_abs.x_e").max(num(s, "max_abs.y_e")) <= 5e-3, "{s}");
+        assert!(
+            num(s, "max_abs.x_e").max(num(s, "max_abs.y_e")) <= 5e-3,
+            "{s}"
+        );
         assert!(num(s, "max_abs.theta_e") <= 5e-3, "{s}");
     }
     eprintln!(
