@@ -2,7 +2,9 @@
 
 Starts the controller on a free loopback port, the dashboard (`--save`) connected to it, then
 the plant on a short scenario. Reads the `.rrd` back and checks the path, errors, torques and
-slip series: one sample per plant step, and the numbers the plant printed in its JSON summary.
+slip series: one sample per plant step (less the samples the dashboard reports Zenoh dropped),
+each step's values equal to the plant's CSV, and the numbers the plant printed in its JSON
+summary; one control torque per step, the watchdog's safe-stop torques apart with their events.
 Finally renders the recording in the headless viewer and checks the picture is not blank.
 
 Never skipped: without the binaries it fails and says how to build them. Environment:
@@ -133,33 +135,97 @@ def live_run(tmp_path_factory):
         print("timings", timings, file=sys.stderr)
 
 
+def _plant_csv(path: Path) -> dict[int, dict[str, float]]:
+    """Per step (by t_ns), the plant's own record (`wmr-plant --csv`)."""
+    data = np.genfromtxt(path, delimiter=",", names=True)
+    t_ns = np.round(data["t"] * 1e9).astype(np.int64)
+    return {"t_ns": t_ns, **{n: data[n] for n in data.dtype.names}}
+
+
 def test_recording_has_every_series_with_one_sample_per_step(live_run):
     steps = int(live_run["plant"]["steps"])
     rec = recording.read(live_run["rrd"])
+    lost = live_run["dashboard"]["robots"][ROBOT]["lost"]
+    print("dashboard lost", lost, "duplicates", live_run["dashboard"]["robots"][ROBOT]["duplicates"],
+          file=sys.stderr)
     assert steps > 100
-    for leaf in ("torque/tau_l", "torque/tau_r", "errors/x_e", "errors/y_e", "errors/theta_e",
-                 "slip/i_l", "slip/i_r", "slip/i_hat_l", "slip/i_hat_r"):
+    # Per-step series from the plant's truth may miss the samples Zenoh dropped on the way
+    # (drop-on-congestion QoS); the dashboard counts them, and nothing else may be missing.
+    expect = {"torque/tau_l": lost.get("torque", 0), "torque/tau_r": lost.get("torque", 0),
+              "slip/i_hat_l": lost.get("slip", 0), "slip/i_hat_r": lost.get("slip", 0),
+              "speed/v_r": lost.get("reference", 0)}
+    for leaf in ("slip/i_l", "slip/i_r"):
+        expect[leaf] = lost.get("truth", 0)
+    for leaf, missing in expect.items():
         t, _ = rec.scalars(f"/{ROBOT}/{leaf}")
-        assert len(t) == steps, f"{leaf}: {len(t)} samples, plant ran {steps} steps"
-        assert len(np.unique(t)) == steps, leaf
-    assert len(rec.get(f"/{ROBOT}/floor/map/robot", "Points2D:positions").rows) == steps
+        assert len(np.unique(t)) == len(t), f"{leaf}: a step twice"
+        assert len(t) == steps - missing, f"{leaf}: {len(t)} samples, plant ran {steps} steps, {missing} lost"
+    # An error sample for exactly the steps whose truth and reference both arrived.
+    both = np.intersect1d(rec.scalars(f"/{ROBOT}/slip/i_l")[0], rec.scalars(f"/{ROBOT}/speed/v_r")[0])
+    for name in ("x_e", "y_e", "theta_e"):
+        assert np.array_equal(rec.scalars(f"/{ROBOT}/errors/{name}")[0], both), name
+    assert sum(lost.values()) < 0.01 * steps, lost
+    assert len(rec.get(f"/{ROBOT}/floor/map/robot", "Points2D:positions").rows) == steps - lost.get("truth", 0)
     assert rec.get(f"/{ROBOT}/floor/map/reference", "LineStrips2D:strips").rows
+
+
+def test_control_torque_once_per_step_and_safe_stops_shown(live_run):
+    """`tau_l/tau_r`: the Tracking torque of every step. The watchdog's zero torques (mode
+    SafeStop, seq and t_ns of the last sample) are on `torque/stop_*`, each with its event."""
+    steps = int(live_run["plant"]["steps"])
+    rec = recording.read(live_run["rrd"])
+    lost = live_run["dashboard"]["robots"][ROBOT]["lost"].get("torque", 0)
+    t, _ = rec.scalars(f"/{ROBOT}/torque/tau_l")
+    assert len(np.unique(t)) == len(t) == steps - lost, "one control torque per step"
+    plant_t = _plant_csv(live_run["csv"])["t_ns"]
+    assert np.isin(t, plant_t).all()
+    ts, stop_l = rec.scalars(f"/{ROBOT}/torque/stop_l")
+    _, stop_r = rec.scalars(f"/{ROBOT}/torque/stop_r")
+    assert len(ts) >= 1, "the controller's watchdog stops the robot once the run ends"
+    assert np.all(stop_l == 0) and np.all(stop_r == 0)
+    assert ts[-1] == plant_t[-1], "the last one is after the last step"
+    assert np.isin(ts, t).all() or lost, "a safe-stop repeats the last sample's time"
+    texts = [r[0] for r in rec.get(f"/{ROBOT}/events", "TextLog:text").rows]
+    to_stop = [x for x in texts if x.startswith("torque mode") and "→ SafeStop" in x]
+    assert len(to_stop) == len(ts), (len(ts), to_stop)
+    print(f"safe-stop torques: {len(ts)} (of {steps} steps)", file=sys.stderr)
 
 
 def test_recorded_values_match_what_the_plant_printed(live_run):
     s = live_run["plant"]
     rec = recording.read(live_run["rrd"])
+    plant = _plant_csv(live_run["csv"])
     eval_from_ns = float(s.get("eval_from_s", 0.0)) * 1e9
+    everything = plant["t_ns"] >= eval_from_ns - 1
     for name in ("x_e", "y_e", "theta_e"):
         t, v = rec.scalars(f"/{ROBOT}/errors/{name}")
-        v = v[t >= eval_from_ns - 1]
-        assert np.max(np.abs(v)) == pytest.approx(s["max_abs"][name], rel=1e-6, abs=1e-9), name
-        assert np.sqrt(np.mean(v**2)) == pytest.approx(s["rms"][name], rel=1e-6, abs=1e-9), name
+        # Step by step: the dashboard's error (truth k vs reference k) is the plant's.
+        at = np.searchsorted(plant["t_ns"], t)
+        assert np.array_equal(plant["t_ns"][at], t), name
+        assert np.allclose(v, plant[name][at], rtol=1e-12, atol=1e-15), name
+        # The plant's printed numbers are its CSV's, over every step...
+        assert np.max(np.abs(plant[name][everything])) == pytest.approx(s["max_abs"][name], rel=1e-12)
+        assert np.sqrt(np.mean(plant[name][everything] ** 2)) == pytest.approx(s["rms"][name], rel=1e-9)
+        # ...and the recording's, over the steps that reached the dashboard, are the CSV's too.
+        got = t >= eval_from_ns - 1
+        want = plant[name][at[got]]
+        assert np.max(np.abs(v[got])) == pytest.approx(np.max(np.abs(want)), rel=1e-12), name
+        assert np.sqrt(np.mean(v[got] ** 2)) == pytest.approx(np.sqrt(np.mean(want ** 2)), rel=1e-9), name
+        if got.sum() == everything.sum():  # nothing lost: the printed numbers directly
+            assert np.sqrt(np.mean(v[got] ** 2)) == pytest.approx(s["rms"][name], rel=1e-9), name
     # The plant's torque peak is over t >= 0.5 s (sim-plant/src/sim.rs).
     t, tl = rec.scalars(f"/{ROBOT}/torque/tau_l")
     _, tr = rec.scalars(f"/{ROBOT}/torque/tau_r")
     late = t >= 0.5e9 - 1
     assert max(np.max(np.abs(tl[late])), np.max(np.abs(tr[late]))) == pytest.approx(s["torque"]["peak"], rel=1e-9)
+    # The torque the plant applied at each step is the controller's, except at a step whose
+    # Tracking torque did not reach the plant in time: it then applied the watchdog's zero.
+    at = np.searchsorted(plant["t_ns"], t)
+    differ = (tl != plant["tau_l"][at]) | (tr != plant["tau_r"][at])
+    stops, _ = rec.scalars(f"/{ROBOT}/torque/stop_l")
+    assert np.isin(t[differ], stops).all(), t[differ]
+    assert np.all(plant["tau_l"][at[differ]] == 0) and np.all(plant["tau_r"][at[differ]] == 0)
+    print(f"steps where the plant applied the safe-stop zero: {int(differ.sum())}", file=sys.stderr)
 
 
 def test_screenshot_of_the_viewer_is_not_blank(live_run):

@@ -8,16 +8,23 @@ Entity layout, per robot `<r>` (all times are the plant's sample time `t_ns`):
 | `/<r>/floor/map/measured`               | LineStrips2D   | sensors (what the controller sees) |
 | `/<r>/floor/map/robot`, `/<r>/floor/map/heading`| Points2D, Arrows2D per sample | truth (or sensors) |
 | `/<r>/errors/{x_e,y_e,theta_e}`         | Scalars        | truth vs reference, per sample|
-| `/<r>/torque/{tau_l,tau_r}`             | Scalars        | TorqueCommand                 |
+| `/<r>/torque/{tau_l,tau_r}`             | Scalars        | TorqueCommand (control: one per step) |
+| `/<r>/torque/{stop_l,stop_r}`           | Scalars, points| TorqueCommand in SafeStop/Fault (watchdog zero torque) |
 | `/<r>/slip/{i_l,i_r}` true, `{i_hat_l,i_hat_r}` estimated | Scalars | PlantTruth, SlipEstimate |
 | `/<r>/speed/{v,v_r}`, `/<r>/turn/{w,w_r}`| Scalars       | truth, reference              |
 | `/<r>/fwnn/{u_hat_l,u_hat_r}`           | Scalars        | ControllerStatus              |
 | `/<r>/status/{x_e,y_e,theta_e,s_l,s_r}` | Scalars        | ControllerStatus (controller's view) |
 | `/<r>/loop/round_trip_ms`               | Scalars        | sensor -> torque, as seen here |
 | `/<r>/loop/compute_us`                  | Scalars        | ControllerStatus.compute_ns   |
-| `/<r>/events`                           | TextLog        | mode changes, liveliness, rejected payloads |
+| `/<r>/events`                           | TextLog        | mode changes, liveliness, rejected payloads, lost samples |
 
 Scalar series are sent column-wise (`send_columns`), one call per series per batch.
+
+Tracking errors pair a truth sample with the reference of the same `seq` (the plant's step
+index), as the plant's own metrics do; whatever arrives first waits for the other. The
+controller's sensor watchdog publishes an extra zero torque (mode SafeStop, the seq and
+`t_ns` of the last sample) when the samples stop for a few ms: it goes to `torque/stop_*`,
+drawn as markers in the torque panel, so `tau_l`/`tau_r` keep one control torque per step.
 """
 
 from __future__ import annotations
@@ -29,6 +36,7 @@ import rerun as rr
 
 from .batcher import Batch
 from .messages import ControllerMode
+from .seqs import SeqTracker
 from .tracking import tracking_errors
 
 TIMELINE = "sim_time"
@@ -40,6 +48,8 @@ SERIES_STYLE = {
     "errors/theta_e": ("θ_e [rad]", (44, 160, 44)),
     "torque/tau_l": ("τ_l [N·m]", (31, 119, 180)),
     "torque/tau_r": ("τ_r [N·m]", (255, 127, 14)),
+    "torque/stop_l": ("τ_l safe-stop", (214, 39, 40)),
+    "torque/stop_r": ("τ_r safe-stop", (140, 20, 20)),
     "slip/i_l": ("i_l true", (20, 60, 140)),
     "slip/i_r": ("i_r true", (200, 80, 0)),
     "slip/i_hat_l": ("î_l estimated", (120, 180, 240)),
@@ -64,6 +74,12 @@ MEASURED_COLOR = (44, 160, 44)
 ROBOT_COLOR = (214, 39, 40)
 # Sensor samples seen without any plant truth before the measured pose stands in for it.
 NO_TRUTH_AFTER = 200
+# Series drawn as markers (sparse events) rather than lines.
+POINT_SERIES = {"torque/stop_l", "torque/stop_r"}
+# Torque commands in these modes are stop commands, not the control of a step.
+STOP_MODES = (ControllerMode.SafeStop, ControllerMode.Fault)
+# A truth or reference still unpaired this many steps behind the newest pair lost its partner.
+PAIR_WINDOW = 1000
 
 
 def time_column(t_ns) -> rr.TimeColumn:
@@ -109,8 +125,11 @@ class RobotLogger:
         self.status_mode: tuple | None = None
         self.rejected: collections.Counter = collections.Counter()
         self._sensor_arrival: dict[int, int] = {}  # seq -> arrival_ns
-        self._refs: dict[int, tuple[float, float, float]] = {}  # t_ns -> (x_r, y_r, theta_r)
-        self._unmatched_truth: list = []
+        self._refs: dict[int, tuple[float, float, float]] = {}  # seq -> (x_r, y_r, theta_r)
+        self._truth_wait: dict[int, object] = {}  # seq -> PlantTruth without its reference yet
+        self._paired_seq = -1  # newest seq with both truth and reference
+        self._torque_seq = -1  # newest seq of a control torque
+        self.seqs = SeqTracker()
         self.counts: collections.Counter = collections.Counter()
         # Rerun draws 2D views y-down. A half turn (on a child of the view origin, whose own
         # transform the view would ignore) about x maps (x, y, z) to (x, -y, -z): the floor
@@ -128,7 +147,9 @@ class RobotLogger:
             return
         if leaf not in self.styled and leaf in SERIES_STYLE:
             name, color = SERIES_STYLE[leaf]
-            self.rec.log(self._path(leaf), rr.SeriesLines(names=name, colors=[color]), static=True)
+            style = (rr.SeriesPoints(names=name, colors=[color], markers="cross", marker_sizes=4.0)
+                     if leaf in POINT_SERIES else rr.SeriesLines(names=name, colors=[color]))
+            self.rec.log(self._path(leaf), style, static=True)
             self.styled.add(leaf)
         self.rec.send_columns(
             self._path(leaf),
@@ -155,10 +176,15 @@ class RobotLogger:
         for err, n in batch.rejected.items():
             self.rejected[err] += n
             self.event(self.last_t_ns, f"{n} payload(s) rejected: {err}", "WARN")
+        for stream, seqs in self.seqs.take_new_gaps().items():
+            shown = ", ".join(str(q) for q in seqs[:5]) + (", …" if len(seqs) > 5 else "")
+            self.event(self.last_t_ns, f"{stream}: {len(seqs)} sample(s) never arrived (seq {shown})",
+                       "WARN")
 
     def _sensors(self, items) -> None:
         if not items:
             return
+        self.seqs.saw("sensors", items)
         for arrival, m in items:
             self._sensor_arrival[m.seq] = arrival
         if len(self._sensor_arrival) > 100_000:
@@ -182,10 +208,13 @@ class RobotLogger:
     def _references(self, items) -> None:
         if not items:
             return
+        self.seqs.saw("reference", items)
         msgs = [m for _, m in items]
         t = [m.t_ns for m in msgs]
         for m in msgs:
-            self._refs[m.t_ns] = (m.x_r, m.y_r, m.theta_r)
+            if m.seq < self._paired_seq - PAIR_WINDOW:  # the plant started again from step 0
+                self._restart()
+            self._refs[m.seq] = (m.x_r, m.y_r, m.theta_r)
         self.reference_trail.extend([m.x_r for m in msgs], [m.y_r for m in msgs])
         self.rec.set_time(TIMELINE, duration=np.timedelta64(int(t[-1]), "ns"))
         self.rec.log(
@@ -230,6 +259,7 @@ class RobotLogger:
         if not items:
             return
         self.has_truth = True
+        self.seqs.saw("truth", items)
         msgs = [m for _, m in items]
         t = [m.t_ns for m in msgs]
         self.last_t_ns = max(self.last_t_ns, t[-1])
@@ -238,18 +268,25 @@ class RobotLogger:
         self.scalars("slip/i_r", t, [m.i_r for m in msgs])
         self.scalars("speed/v", t, [m.v for m in msgs])
         self.scalars("turn/w", t, [m.w for m in msgs])
-        self._unmatched_truth.extend(msgs)
+        for m in msgs:
+            if m.seq < self._paired_seq - PAIR_WINDOW:
+                self._restart()
+            self._truth_wait[m.seq] = m
         self._match_truth()
 
+    def _restart(self) -> None:
+        """A new run (seq went back to the start): forget the old run's unpaired samples."""
+        self._refs.clear()
+        self._truth_wait.clear()
+        self._paired_seq = -1
+
     def _match_truth(self) -> None:
-        """Tracking errors for every truth sample whose reference (same t_ns) has arrived."""
-        matched, waiting = [], []
-        for m in self._unmatched_truth:
-            (matched if m.t_ns in self._refs else waiting).append(m)
-        self._unmatched_truth = waiting[-100_000:]
-        if not matched:
+        """Tracking errors for every truth sample whose reference (same seq) has arrived."""
+        seqs = sorted(q for q in self._truth_wait if q in self._refs)
+        if not seqs:
             return
-        refs = [self._refs.pop(m.t_ns) for m in matched]
+        matched = [self._truth_wait.pop(q) for q in seqs]
+        refs = [self._refs.pop(q) for q in seqs]
         x_e, y_e, th_e = tracking_errors(
             [m.x for m in matched], [m.y for m in matched], [m.theta for m in matched],
             [r[0] for r in refs], [r[1] for r in refs], [r[2] for r in refs],
@@ -258,17 +295,32 @@ class RobotLogger:
         self.scalars("errors/x_e", t, x_e)
         self.scalars("errors/y_e", t, y_e)
         self.scalars("errors/theta_e", t, th_e)
-        if len(self._refs) > 100_000:  # references with no truth (a real base): forget the oldest
-            for k in sorted(self._refs)[:50_000]:
-                del self._refs[k]
+        self._paired_seq = max(self._paired_seq, seqs[-1])
+        # Partners lost on the way (or a real base with references and no truth): forget them.
+        old = self._paired_seq - PAIR_WINDOW
+        for waiting in (self._refs, self._truth_wait):
+            if len(waiting) > 2 * PAIR_WINDOW or (waiting and min(waiting) < old):
+                for q in [q for q in waiting if q < old]:
+                    del waiting[q]
 
     def _torques(self, items) -> None:
         if not items:
             return
-        msgs = [m for _, m in items]
-        t = [m.t_ns for m in msgs]
-        self.scalars("torque/tau_l", t, [m.tau_l for m in msgs])
-        self.scalars("torque/tau_r", t, [m.tau_r for m in msgs])
+        control = [(a, m) for a, m in items if m.mode not in STOP_MODES]
+        stops = [m for _, m in items if m.mode in STOP_MODES]
+        self.seqs.saw("torque", control)
+        fresh = []
+        for _, m in control:  # an answer to a re-sent sample repeats its step: keep the first
+            if m.seq > self._torque_seq or m.seq < self._torque_seq - PAIR_WINDOW:
+                fresh.append(m)
+                self._torque_seq = m.seq
+        control = fresh
+        t = [m.t_ns for m in control]
+        self.scalars("torque/tau_l", t, [m.tau_l for m in control])
+        self.scalars("torque/tau_r", t, [m.tau_r for m in control])
+        t = [m.t_ns for m in stops]
+        self.scalars("torque/stop_l", t, [m.tau_l for m in stops])
+        self.scalars("torque/stop_r", t, [m.tau_r for m in stops])
         rtt_t, rtt = [], []
         for arrival, m in items:
             sent = self._sensor_arrival.pop(m.seq, None)
@@ -285,6 +337,7 @@ class RobotLogger:
     def _slip(self, items) -> None:
         if not items:
             return
+        self.seqs.saw("slip", items)
         msgs = [m for _, m in items]
         t = [m.t_ns for m in msgs]
         self.scalars("slip/i_hat_l", t, [m.i_hat_l for m in msgs])

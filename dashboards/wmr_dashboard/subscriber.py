@@ -3,7 +3,9 @@
 Zenoh's thread only timestamps and queues each sample (`Inbox.push`); this module's loop
 decodes and logs in batches, sends the blueprint when a robot appears, notes controller
 liveliness changes as events, and stops on SIGINT/SIGTERM, after `duration_s`, or when the
-robots have been silent for `idle_exit_s` after sending something.
+robots have been silent for `idle_exit_s` after sending something. "Silent" means no sensor
+samples or plant truth: the controller keeps publishing its status while in safe-stop, which
+is a heartbeat, not robot activity.
 """
 
 from __future__ import annotations
@@ -72,7 +74,11 @@ class LiveDashboard:
 
     # Zenoh threads ----------------------------------------------------------------------
     def _on_sample(self, sample: zenoh.Sample) -> None:
-        self.inbox.push(time.monotonic_ns(), str(sample.key_expr), sample.payload.to_bytes())
+        key = str(sample.key_expr)
+        now = time.monotonic_ns()
+        if key.endswith("/sensors") or key.endswith("/truth"):
+            self._last_rx = now / 1e9
+        self.inbox.push(now, key, sample.payload.to_bytes())
 
     def _on_liveliness(self, sample: zenoh.Sample) -> None:
         self._liveliness.append((str(sample.key_expr), sample.kind == zenoh.SampleKind.PUT))
@@ -100,7 +106,8 @@ class LiveDashboard:
         return n
 
     def run(self) -> dict:
-        """Runs until stopped; returns a summary (samples per robot and series)."""
+        """Runs until stopped; returns a summary: per robot, samples per series, rejected
+        payloads, and per stream the seqs that never arrived and the duplicates."""
         subs_keys = [keys.subscription(r) for r in (self.opts.robots or [None])]
         live_keys = [keys.liveliness(r) for r in (self.opts.robots or [None])]
         conf = zenoh_config(self.opts.connect, self.opts.zenoh_config)
@@ -117,8 +124,7 @@ class LiveDashboard:
                   file=sys.stderr, flush=True)
             start = time.monotonic()
             while not self._stop.is_set():
-                if self._pump():
-                    self._last_rx = time.monotonic()
+                self._pump()
                 now = time.monotonic()
                 if self.opts.duration_s is not None and now - start >= self.opts.duration_s:
                     break
@@ -138,7 +144,8 @@ class LiveDashboard:
         return {
             "received": self.inbox.received,
             "robots": {
-                r: {"series": dict(lg.counts), "rejected": dict(lg.rejected)}
+                r: {"series": dict(lg.counts), "rejected": dict(lg.rejected),
+                    "lost": lg.seqs.lost(), "duplicates": dict(lg.seqs.duplicates)}
                 for r, lg in sorted(self.loggers.items())
             },
         }

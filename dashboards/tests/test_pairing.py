@@ -1,0 +1,83 @@
+"""Offline: errors pair truth and reference by seq, lost samples are reported, and the
+watchdog's safe-stop torques stay off the per-step torque series.
+
+Feeds `RobotLogger` batches in awkward orders (truth before its reference, one step's
+messages split over batches), with some samples dropped and a reference sent twice, as a
+loaded machine does to the live run.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from wmr_dashboard import batcher, blueprint, recording, rerun_log, synthetic, viewer
+from wmr_dashboard.codec import decode, encode
+from wmr_dashboard.messages import ControllerMode, TorqueCommand
+from wmr_dashboard.tracking import tracking_errors
+
+STEPS = 600
+DROP_TRUTH = {7, 100, 101, 599}
+DROP_REFERENCE = {250}
+STOP_AFTER = {300, 599}  # the watchdog's zero torque after these steps
+
+
+def _payloads():
+    """The synthetic run, reordered and thinned like a live one."""
+    steps: dict[int, dict[str, tuple[str, bytes]]] = {}
+    for key, payload in synthetic.run(steps=STEPS):
+        steps.setdefault(decode(payload).seq, {})[key.rsplit("/", 1)[1]] = (key, payload)
+    for k, by_leaf in sorted(steps.items()):
+        order = ["sensors", "truth", "reference"] if k % 3 == 0 else ["sensors", "reference", "truth"]
+        order += ["torque", "slip"] + (["status"] if "status" in by_leaf else [])
+        for leaf in order:
+            if (leaf == "truth" and k in DROP_TRUTH) or (leaf == "reference" and k in DROP_REFERENCE):
+                continue
+            yield by_leaf[leaf]
+            if leaf == "reference" and k == 40:
+                yield by_leaf[leaf]  # a retransmitted duplicate
+        if k in STOP_AFTER:
+            m = decode(by_leaf["torque"][1])
+            yield by_leaf["torque"][0], encode(TorqueCommand(m.seq, m.t_ns, 0.0, 0.0, 0, ControllerMode.SafeStop))
+
+
+def _record(tmp_path):
+    path = tmp_path / "pairing.rrd"
+    rec = viewer.open_recording(save=path, blueprint=blueprint.dashboard_blueprint(["r1"]))
+    inbox, lg = batcher.Inbox(), rerun_log.RobotLogger(rec, "r1")
+    for i, (key, payload) in enumerate(_payloads()):
+        inbox.push(i, key, payload)
+        if i % 13 == 0:  # batch edges fall between a step's truth and its reference
+            for b in inbox.drain().values():
+                lg.log(b)
+    for b in inbox.drain().values():
+        lg.log(b)
+    rec.flush()
+    rec.disconnect()
+    return recording.read(path), lg
+
+
+def test_errors_pair_by_seq_and_losses_are_reported(tmp_path):
+    rec, lg = _record(tmp_path)
+    assert lg.seqs.lost() == {"reference": len(DROP_REFERENCE), "truth": len(DROP_TRUTH)}
+    assert lg.seqs.duplicates["reference"] == 1
+    truth = {m.seq: m for m in (decode(p) for k, p in synthetic.run(steps=STEPS) if k.endswith("/truth"))}
+    refs = {m.seq: m for m in (decode(p) for k, p in synthetic.run(steps=STEPS) if k.endswith("/reference"))}
+    keep = sorted(set(range(STEPS)) - DROP_TRUTH - DROP_REFERENCE)
+    want = tracking_errors(*([getattr(truth[k], a) for k in keep] for a in ("x", "y", "theta")),
+                           *([getattr(refs[k], a) for k in keep] for a in ("x_r", "y_r", "theta_r")))
+    for name, w in zip(("x_e", "y_e", "theta_e"), want):
+        t, v = rec.scalars(f"/r1/errors/{name}")
+        assert np.array_equal(t, [truth[k].t_ns for k in keep]), name
+        assert np.array_equal(v, w), name
+    texts = [r[0] for r in rec.get("/r1/events", "TextLog:text").rows]
+    assert any(x.startswith("truth: 2 sample(s) never arrived (seq 100, 101)") for x in texts), texts
+
+
+def test_safe_stop_torques_are_apart(tmp_path):
+    rec, _ = _record(tmp_path)
+    t, _ = rec.scalars("/r1/torque/tau_l")
+    assert len(t) == len(np.unique(t)) == STEPS
+    ts, stop = rec.scalars("/r1/torque/stop_l")
+    assert list(ts) == [k * 1_000_000 for k in sorted(STOP_AFTER)] and np.all(stop == 0)
+    texts = [r[0] for r in rec.get("/r1/events", "TextLog:text").rows]
+    assert sum("Tracking → SafeStop" in x for x in texts) == len(STOP_AFTER), texts

@@ -1,0 +1,71 @@
+"""Per-stream sequence bookkeeping: which step numbers never arrived, and which came twice.
+
+Every per-step message carries `seq`, the plant's step index. The plant publishes sensors,
+reference and truth with Zenoh's drop-on-congestion QoS (a late sample is worth nothing to
+the loop), so on a loaded machine a few may never reach the dashboard; the lockstep plant
+also re-sends a step's reference and sensor sample when its torque is late (duplicates).
+`SeqTracker` notes both per stream so the dashboard can say so instead of silently
+plotting a series with holes. A seq far below the newest one starts a new run; a stream
+that starts at a small seq q lost steps 0..q-1.
+"""
+
+from __future__ import annotations
+
+import collections
+
+# A seq this far below the newest one seen is a new run (the plant started again).
+RESTART_BELOW = 1000
+# Gaps longer than this are counted but their seqs not kept (no late fill-in for them).
+KEEP_GAP = 10_000
+
+
+class SeqTracker:
+    """Newest seq, missing seqs and duplicate count, per stream name."""
+
+    def __init__(self) -> None:
+        self.newest: dict[str, int] = {}
+        self.missing: dict[str, set[int]] = collections.defaultdict(set)
+        self.untracked_lost: collections.Counter = collections.Counter()
+        self.duplicates: collections.Counter = collections.Counter()
+        self._new_gaps: dict[str, list[int]] = collections.defaultdict(list)
+
+    def saw(self, stream: str, items) -> None:
+        """Notes the seqs of `(arrival_ns, message)` items of one stream, in arrival order."""
+        for _, m in items:
+            q = m.seq
+            last = self.newest.get(stream)
+            if last is None or q < last - RESTART_BELOW:
+                # A (new) run: the first steps, if not seen, were lost (joining late counts too).
+                self.newest[stream] = q
+                self.missing[stream].clear()
+                if q <= RESTART_BELOW:
+                    self.missing[stream].update(range(q))
+                    self._new_gaps[stream].extend(range(q))
+            elif q > last:
+                gap = q - last - 1
+                if 0 < gap <= KEEP_GAP:
+                    lost = range(last + 1, q)
+                    self.missing[stream].update(lost)
+                    self._new_gaps[stream].extend(lost)
+                elif gap > KEEP_GAP:
+                    self.untracked_lost[stream] += gap
+                self.newest[stream] = q
+            elif q in self.missing[stream]:
+                self.missing[stream].discard(q)  # late, not lost
+            else:
+                self.duplicates[stream] += 1
+
+    def take_new_gaps(self) -> dict[str, list[int]]:
+        """Seqs found missing since the last call (some may still arrive late), per stream."""
+        out = {s: [q for q in g if q in self.missing[s]] for s, g in self._new_gaps.items()}
+        self._new_gaps.clear()
+        return {s: g for s, g in out.items() if g}
+
+    def lost(self) -> dict[str, int]:
+        """Seqs that never arrived, per stream (only streams with losses). Meant for the end
+        of a run: a stream whose newest seq is behind the newest of any stream also lost its
+        tail (every stream has one message per step)."""
+        end = max(self.newest.values(), default=0)
+        out = {s: len(self.missing[s]) + self.untracked_lost[s] + (end - q)
+               for s, q in self.newest.items()}
+        return {s: n for s, n in sorted(out.items()) if n}
