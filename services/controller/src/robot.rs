@@ -55,6 +55,8 @@ pub struct RobotLoop {
     compute_ns: u64,
     since_status: u32,
     torque_buf: Vec<u8>,
+    /// The last torque command that answered a sensor sample (re-sent for a repeat).
+    answer_buf: Vec<u8>,
     slip_buf: Vec<u8>,
     status_buf: Vec<u8>,
 }
@@ -93,6 +95,7 @@ impl RobotLoop {
             compute_ns: 0,
             since_status: 0,
             torque_buf: Vec::with_capacity(64),
+            answer_buf: Vec::with_capacity(64),
             slip_buf: Vec::with_capacity(64),
             status_buf: Vec::with_capacity(256),
         })
@@ -196,6 +199,18 @@ impl RobotLoop {
             .accept_or_restart(sample.seq, self.sensor_restart_allowed)
         {
             self.reject_invalid(Stream::Sensors, &e);
+            // A repeat of the last sample is a base that did not get its answer (a lost
+            // command, or a lockstep retransmission): answer again, without stepping twice.
+            let repeat = self
+                .last_sample
+                .is_some_and(|l| l.seq == sample.seq && l.t_ns == sample.t_ns);
+            if repeat && !self.answer_buf.is_empty() {
+                return Outgoing {
+                    torque: Some(&self.answer_buf),
+                    slip: None,
+                    status: None,
+                };
+            }
             return Outgoing::default();
         }
         self.sensor_restart_allowed = false;
@@ -261,6 +276,8 @@ impl RobotLoop {
             },
             &mut self.torque_buf,
         );
+        self.answer_buf.clear();
+        self.answer_buf.extend_from_slice(&self.torque_buf);
         encode_into(
             &SlipEstimate {
                 seq: sample.seq,
@@ -457,9 +474,12 @@ mod tests {
             lp.mode(),
             (ControllerMode::SafeStop, ModeReason::SensorTimeout)
         );
-        // The plant retransmits the same sample: still a duplicate.
-        assert!(lp.on_sensor(&sample(5), later).torque.is_none());
+        // The plant retransmits the same sample: still a duplicate, not stepped again, but
+        // the last answer is sent again.
+        let again = torque(&lp.on_sensor(&sample(5), later));
+        assert_eq!((again.seq, again.mode), (5, ControllerMode::Tracking));
         assert_eq!(lp.counters().stale_sequence, 1);
+        assert_eq!(lp.counters().sensor_accepted, 1);
         // A restarted base from sequence 0 is accepted, and control resumes.
         lp.on_reference(&reference(0));
         assert_eq!(lp.counters().reference_accepted, 2);
