@@ -30,7 +30,7 @@ use std::time::{Duration, Instant};
 
 use clap::{Parser, ValueEnum};
 use serde::Serialize;
-use wmr_link::{fast_publisher, zenoh_config, Role, ZenohArgs};
+use wmr_link::{fast_publisher, leading_publisher, zenoh_config, Role, ZenohArgs};
 use wmr_plant::stats::{Latency, Percentiles};
 use wmr_protocol::{
     decode, encode_into, keys, ReferenceSample, SensorSample, TorqueCommand, WireMessage,
@@ -593,7 +593,8 @@ fn run(args: &Args) -> Result<Report, String> {
         .block_on(async {
             Ok::<_, wmr_link::LinkError>((
                 fast_publisher(&session, keys::sensors(&robot)).await?,
-                fast_publisher(&session, keys::reference(&robot)).await?,
+                // Like wmr-plant: the reference leaves in the sensor sample's write.
+                leading_publisher(&session, keys::reference(&robot)).await?,
                 fast_publisher(&session, ping_key(&tag)).await?,
             ))
         })

@@ -79,6 +79,10 @@ pub fn zenoh_config(args: &ZenohArgs, role: Role) -> Result<zenoh::Config, LinkE
                 "{ period_init_ms: 50, period_max_ms: 250, period_increase_factor: 2 }",
             )?;
             set(&mut c, "connect/timeout_ms", "500")?;
+            // Room for 16 express messages per link on the real-time queue (default 2), so a
+            // burst (reference + sample + truth) on a briefly descheduled sender waits for a
+            // slot instead of being dropped after `wait_before_drop` (1 ms).
+            set(&mut c, "transport/link/tx/queue/size/real_time", "16")?;
             let (listen, connect) = match role {
                 Role::Server => (vec![DEFAULT_ENDPOINT.to_string()], vec![]),
                 Role::Client => (
@@ -128,6 +132,25 @@ pub async fn fast_publisher(
         .declare_publisher(key)
         .priority(Priority::RealTime)
         .express(true)
+        .congestion_control(CongestionControl::Drop)
+        .await
+        .map_err(|e| LinkError::Open(e.to_string()))
+}
+
+/// Declares a publisher for a message that is always followed at once by an express message
+/// on the same priority (the reference before its sensor sample): real-time priority and drop
+/// like [`fast_publisher`], but not express, so it waits in the transmission batch and leaves in
+/// the same write as the express message after it, in order. One write (and one wake-up of
+/// Zenoh's transmit task) per step instead of two; measured 10-20 µs off the lockstep round
+/// trip's median (docs/performance.md).
+pub async fn leading_publisher(
+    session: &Session,
+    key: String,
+) -> Result<zenoh::pubsub::Publisher<'static>, LinkError> {
+    session
+        .declare_publisher(key)
+        .priority(Priority::RealTime)
+        .express(false)
         .congestion_control(CongestionControl::Drop)
         .await
         .map_err(|e| LinkError::Open(e.to_string()))

@@ -9,7 +9,7 @@ use std::sync::mpsc::{self, Receiver};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-use wmr_link::{fast_publisher, LinkError};
+use wmr_link::{fast_publisher, leading_publisher, LinkError};
 use wmr_protocol::{decode, encode_into, keys, slip_flags, SlipEstimate, TorqueCommand};
 use wmr_protocol::{PlantTruth, ReferenceSample, SensorSample};
 use zenoh::pubsub::{Publisher, Subscriber};
@@ -80,7 +80,8 @@ impl PlantLink {
             session: session.clone(),
             robot: robot.to_string(),
             sensors: fast_publisher(session, keys::sensors(robot)).await?,
-            reference: fast_publisher(session, keys::reference(robot)).await?,
+            // Leaves in the same write as the sensor sample that follows it.
+            reference: leading_publisher(session, keys::reference(robot)).await?,
             truth: fast_publisher(session, keys::truth(robot)).await?,
             torques: trx,
             slips: srx,
