@@ -106,6 +106,10 @@ pub struct ControllerConfig {
     pub speed_limit: Option<f64>,
     /// Largest dt [s] accepted from sample times (longer gaps are clipped to it).
     pub dt_max: f64,
+    /// Oldest checkpoint [s of sample time] whose slip estimate and integral state are still
+    /// used as a warm-start prior after `Controller::load_learned` (learned weights and ASMC
+    /// gains are restored at any age). 0 disables the priors.
+    pub warm_start_max_age_s: f64,
 }
 
 impl Default for ControllerConfig {
@@ -123,6 +127,7 @@ impl Default for ControllerConfig {
             torque_limit: None,
             speed_limit: None,
             dt_max: 0.02,
+            warm_start_max_age_s: 1.0,
         }
     }
 }
@@ -158,6 +163,7 @@ impl ControllerConfig {
     pub fn validate(&self) -> Result<(), ConfigError> {
         pos("dt", self.dt)?;
         pos("dt_max", self.dt_max)?;
+        nonneg("warm_start_max_age_s", self.warm_start_max_age_s)?;
         if !self.robot.is_valid() {
             return Err(ConfigError::Invalid("robot parameters not physical".into()));
         }

@@ -60,6 +60,45 @@ pub struct FwnnWeights {
     pub input_scale: Vec<f64>,
 }
 
+/// What a restarted controller warm-starts from (the service checkpoints it).
+///
+/// Slow, learned state is restored unconditionally: the FWNN parameters and the ASMC adaptive
+/// gains. Two slowly varying *states* are restored as priors for the first step, only when the
+/// checkpoint is at most `warm_start_max_age_s` of sample time older than that step (and not
+/// from the future, e.g. a restarted robot clock): the slip estimate (the observer starts on
+/// the sliding surface it implies instead of the no-slip one) and, from a checkpoint younger
+/// than 1/Λ, the integral e_I (the torque offset it carries: C̄η_d, τ_d, and the point the
+/// FWNN learned its weights at, since e_I is an FWNN input). Fast states (observer headings θ̂, estimator pose, last sample time) are never
+/// restored. The JSON of the FWNN part is flattened, so a checkpoint holding only FWNN weights
+/// (the earlier format) still loads.
+#[derive(Serialize, Deserialize, Clone, Debug, Default, PartialEq)]
+pub struct Learned {
+    /// FWNN parameters (None for ASMC).
+    #[serde(flatten, default)]
+    pub fwnn: Option<FwnnWeights>,
+    /// ASMC adaptive gains K̂ [N·m] (None for the FWNN controllers).
+    #[serde(default)]
+    pub asmc_k_hat: Option<[f64; 2]>,
+    /// Observer slip estimate î [1] at the checkpoint (None without observer or before the
+    /// first step).
+    #[serde(default)]
+    pub slip: Option<[f64; 2]>,
+    /// Integral state e_I [rad] at the checkpoint (None before the first step).
+    #[serde(default)]
+    pub e_i: Option<[f64; 2]>,
+    /// `t_ns` of the last sample stepped before the checkpoint (dates `slip` and `e_i`).
+    #[serde(default)]
+    pub t_ns: Option<u64>,
+}
+
+/// Warm-start priors waiting for the first step after `load_learned`.
+#[derive(Clone, Copy, Debug)]
+struct WarmPrior {
+    t_ns: u64,
+    slip: Option<Vector2<f64>>,
+    e_i: Option<Vector2<f64>>,
+}
+
 /// Static dispatch over the control laws. The FWNN variant is large (fixed-size storage for
 /// 15 rules) on purpose: boxing it would put the network behind a heap pointer for no gain.
 #[allow(clippy::large_enum_variant)]
@@ -80,6 +119,7 @@ pub struct Controller {
     e_i: Vector2<f64>,
     last_t_ns: Option<u64>,
     last_i_hat: Vector2<f64>,
+    warm: Option<WarmPrior>,
 }
 
 fn vec2(a: Vector2<f64>) -> [f64; 2] {
@@ -103,6 +143,7 @@ impl Controller {
             e_i: Vector2::zeros(),
             last_t_ns: None,
             last_i_hat: Vector2::zeros(),
+            warm: None,
         })
     }
 
@@ -116,14 +157,15 @@ impl Controller {
         &self.cfg
     }
 
-    /// Clear dynamic state (integrator, observer, estimator, last time, ASMC gains); keep the
-    /// learned FWNN weights.
+    /// Clear dynamic state (integrator, observer, estimator, last time, ASMC gains, pending
+    /// warm-start priors); keep the learned FWNN weights.
     pub fn reset(&mut self) {
         self.est.reset();
         self.obs.reset();
         self.e_i = Vector2::zeros();
         self.last_t_ns = None;
         self.last_i_hat = Vector2::zeros();
+        self.warm = None;
         match &mut self.law {
             Law::Hinf(f) => {
                 if !f.is_finite() {
@@ -134,33 +176,86 @@ impl Controller {
         }
     }
 
-    /// Learned FWNN parameters (None for ASMC).
-    pub fn learned(&self) -> Option<FwnnWeights> {
-        match &self.law {
-            Law::Hinf(f) => Some(FwnnWeights {
-                rules: f.n,
-                inputs: N_IN,
-                w: (0..f.n).map(|j| [f.w[(j, 0)], f.w[(j, 1)]]).collect(),
-                a: (0..f.n)
-                    .map(|j| (0..N_IN).map(|i| f.a[(j, i)]).collect())
-                    .collect(),
-                b: (0..f.n)
-                    .map(|j| (0..N_IN).map(|i| f.b[(j, i)]).collect())
-                    .collect(),
-                input_scale: f.scale.iter().copied().collect(),
-            }),
-            Law::Asmc(_) => None,
-        }
+    /// What a restart should warm-start from (see [`Learned`]); Some for every kind.
+    pub fn learned(&self) -> Option<Learned> {
+        let (fwnn, asmc_k_hat) = match &self.law {
+            Law::Hinf(f) => (
+                Some(FwnnWeights {
+                    rules: f.n,
+                    inputs: N_IN,
+                    w: (0..f.n).map(|j| [f.w[(j, 0)], f.w[(j, 1)]]).collect(),
+                    a: (0..f.n)
+                        .map(|j| (0..N_IN).map(|i| f.a[(j, i)]).collect())
+                        .collect(),
+                    b: (0..f.n)
+                        .map(|j| (0..N_IN).map(|i| f.b[(j, i)]).collect())
+                        .collect(),
+                    input_scale: f.scale.iter().copied().collect(),
+                }),
+                None,
+            ),
+            Law::Asmc(a) => (None, Some(vec2(a.k_hat))),
+        };
+        let stepped = self.last_t_ns.is_some();
+        Some(Learned {
+            fwnn,
+            asmc_k_hat,
+            slip: (self.cfg.kind.has_observer() && self.obs.is_initialised())
+                .then(|| vec2(self.obs.slip())),
+            e_i: stepped.then(|| vec2(self.e_i)),
+            t_ns: self.last_t_ns,
+        })
     }
 
-    /// Restore learned parameters (shape- and finiteness-checked).
-    pub fn load_learned(&mut self, wts: &FwnnWeights) -> Result<(), ConfigError> {
-        let Law::Hinf(f) = &mut self.law else {
-            return Err(ConfigError::Shape(format!(
-                "controller {} has no FWNN",
-                self.cfg.kind
-            )));
+    /// Restore a checkpoint (shape-, range- and finiteness-checked; nothing changes on error).
+    /// The learned parameters take effect at once; the slip and e_I priors at the next step,
+    /// if the checkpoint is recent enough then (`warm_start_max_age_s`) and the controller has
+    /// not stepped since it was built or reset.
+    pub fn load_learned(&mut self, l: &Learned) -> Result<(), ConfigError> {
+        let pair_ok = |p: &Option<[f64; 2]>| p.is_none_or(|p| p.iter().all(|v| v.is_finite()));
+        if !pair_ok(&l.asmc_k_hat) || !pair_ok(&l.slip) || !pair_ok(&l.e_i) {
+            return Err(ConfigError::Shape("non-finite warm-start state".into()));
+        }
+        let kind = self.cfg.kind;
+        match &mut self.law {
+            Law::Hinf(f) => {
+                let Some(wts) = &l.fwnn else {
+                    return Err(ConfigError::Shape(format!(
+                        "checkpoint has no FWNN weights for controller {kind}"
+                    )));
+                };
+                *f = Self::checked_fwnn(f, wts)?;
+            }
+            Law::Asmc(a) => {
+                let Some(k) = l.asmc_k_hat else {
+                    return Err(ConfigError::Shape(format!(
+                        "checkpoint has no ASMC gains for controller {kind}"
+                    )));
+                };
+                let k_max = self.cfg.asmc.k_max;
+                a.k_hat = Vector2::new(k[0].clamp(0.0, k_max), k[1].clamp(0.0, k_max));
+            }
+        }
+        let e_max = self.cfg.robust.e_i_max;
+        self.warm = match l.t_ns {
+            Some(t_ns) if self.last_t_ns.is_none() && self.cfg.warm_start_max_age_s > 0.0 => {
+                Some(WarmPrior {
+                    t_ns,
+                    slip: l
+                        .slip
+                        .filter(|_| kind.has_observer())
+                        .map(|p| Vector2::new(p[0], p[1])),
+                    e_i: l
+                        .e_i
+                        .map(|p| Vector2::new(p[0], p[1]).map(|v| v.clamp(-e_max, e_max))),
+                })
+            }
+            _ => None,
         };
+        Ok(())
+    }
+
+    fn checked_fwnn(f: &Fwnn, wts: &FwnnWeights) -> Result<Fwnn, ConfigError> {
         let n = f.n;
         if wts.rules != n || wts.inputs != N_IN || n > MAX_RULES {
             return Err(ConfigError::Shape(format!(
@@ -196,8 +291,33 @@ impl Controller {
         for i in 0..N_IN {
             g.scale[i] = wts.input_scale[i];
         }
-        *f = g;
-        Ok(())
+        Ok(g)
+    }
+
+    /// Apply pending warm-start priors on the first step after `load_learned` if the
+    /// checkpoint is at most `warm_start_max_age_s` older than `t_ns`; drop them otherwise.
+    fn apply_warm(&mut self, t_ns: u64) {
+        let Some(w) = self.warm.take() else {
+            return;
+        };
+        if t_ns < w.t_ns {
+            return;
+        }
+        let age_s = (t_ns - w.t_ns) as f64 * 1e-9;
+        if age_s > self.cfg.warm_start_max_age_s {
+            return;
+        }
+        // e_I carries a time-varying offset (disturbance, operating point); once the checkpoint
+        // is older than the integrator's own settling time 1/Λ a cold e_I re-converges as fast
+        // as a stale one would be corrected, so it is only restored from a fresher checkpoint.
+        let lam = self.cfg.robust.lambda;
+        if let Some(e_i) = w.e_i.filter(|_| lam <= 0.0 || age_s * lam <= 1.0) {
+            self.e_i = e_i;
+        }
+        if let Some(p) = w.slip {
+            self.obs.set_prior(p);
+            self.last_i_hat = p.map(|v| v.clamp(0.0, self.cfg.observer.i_max));
+        }
     }
 
     fn state_finite(&self) -> bool {
@@ -234,6 +354,9 @@ impl Controller {
     }
 
     fn step_inner(&mut self, sample: &SensorSample, r: &ReferenceSample) -> ControlOutput {
+        if self.warm.is_some() {
+            self.apply_warm(sample.t_ns);
+        }
         let cfg = &self.cfg;
         let dt = match self.last_t_ns {
             Some(t0) if sample.t_ns > t0 => ((sample.t_ns - t0) as f64 * 1e-9).min(cfg.dt_max),

@@ -19,5 +19,5 @@ pub mod params;
 pub mod robust;
 
 pub use config::{ConfigError, ControllerConfig, ControllerKind};
-pub use controller::{ControlOutput, Controller, FwnnWeights};
+pub use controller::{ControlOutput, Controller, FwnnWeights, Learned};
 pub use params::RobotParams;

@@ -99,6 +99,7 @@ pub struct SlipObserver {
     omega_bar: Vector2<f64>,
     i_hat: Vector2<f64>,
     i_report: Vector2<f64>,
+    prior: Option<Vector2<f64>>,
 }
 
 impl SlipObserver {
@@ -106,9 +107,25 @@ impl SlipObserver {
     pub fn new() -> Self {
         Self::default()
     }
-    /// Forget the dynamic state.
+    /// Forget the dynamic state (and any prior).
     pub fn reset(&mut self) {
         *self = Self::default();
+    }
+    /// Whether the first update has run.
+    pub fn is_initialised(&self) -> bool {
+        self.init
+    }
+    /// Current instantaneous slip estimate î [1] (zero before the first update).
+    pub fn slip(&self) -> Vector2<f64> {
+        self.i_hat
+    }
+    /// Slip prior [1] for the first update (warm start after a restart): the observer starts on
+    /// the sliding surface that this slip implies instead of the no-slip one, with î = prior.
+    /// Clipped to [0, i_max] at use; ignored once the observer is initialised.
+    pub fn set_prior(&mut self, i_hat: Vector2<f64>) {
+        if !self.init {
+            self.prior = Some(i_hat);
+        }
     }
     /// All state finite.
     pub fn is_finite(&self) -> bool {
@@ -157,16 +174,25 @@ impl SlipObserver {
         let l = p.track();
         let g = l / (2.0 * p.r);
         if !self.init {
-            // Start on the sliding surface assuming no slip: ν₁ = −(2r/l)ω_l, ν₂ = (2r/l)ω_r.
+            // Start on the sliding surface assuming no slip: ν₁ = −(2r/l)ω_l, ν₂ = (2r/l)ω_r;
+            // with a prior î, on the one it implies: ĝ = (1 − î)ω instead of ω.
             self.omega_bar = omega.abs();
+            let prior = self
+                .prior
+                .take()
+                .map(|p| p.map(|v| v.clamp(0.0, cfg.i_max)));
+            let g0 = match prior {
+                Some(p) => Vector2::new((1.0 - p[0]) * omega[0], (1.0 - p[1]) * omega[1]),
+                None => omega,
+            };
             for j in 0..2 {
                 let (big_l, delta) = Self::gains(cfg, p, self.omega_bar[j]);
-                let nu = if j == 0 { -omega[0] / g } else { omega[1] / g };
+                let nu = if j == 0 { -g0[0] / g } else { g0[1] / g };
                 let s = Self::inverse_injection(cfg, big_l, delta, nu);
                 self.theta_hat[j] = theta - s;
             }
-            self.i_hat = Vector2::zeros();
-            self.i_report = Vector2::zeros();
+            self.i_hat = prior.unwrap_or_else(Vector2::zeros);
+            self.i_report = self.i_hat;
             self.init = true;
         }
         let alpha = (dt / cfg.omega_tau_s.max(dt)).min(1.0);

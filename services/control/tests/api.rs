@@ -1,7 +1,9 @@
 //! Config parsing, kinds, learned weights, reset, and "never panics, always finite" of `step`.
 
 use proptest::prelude::*;
-use wmr_control::{ConfigError, Controller, ControllerConfig, ControllerKind};
+use wmr_control::{
+    ConfigError, Controller, ControllerConfig, ControllerKind, FwnnWeights, Learned,
+};
 use wmr_protocol::{slip_flags, ReferenceSample, SensorSample};
 
 fn circle(k: u64) -> (SensorSample, ReferenceSample) {
@@ -88,37 +90,48 @@ fn learned_weights_survive_reset_and_reload() {
         let (s, r) = circle(k);
         c.step(&s, &r);
     }
-    let w = c.learned().unwrap();
+    let l = c.learned().unwrap();
+    let w = l.fwnn.clone().unwrap();
     assert_eq!(w.rules, 5);
     assert!(
         w.w.iter().flatten().any(|v| *v != 0.0),
         "weights should have adapted"
     );
     c.reset();
-    assert_eq!(c.learned().unwrap(), w);
+    assert_eq!(c.learned().unwrap().fwnn.unwrap(), w);
     let mut fresh = Controller::new(&ControllerConfig::default()).unwrap();
-    fresh.load_learned(&w).unwrap();
-    assert_eq!(fresh.learned().unwrap(), w);
+    fresh.load_learned(&l).unwrap();
+    assert_eq!(fresh.learned().unwrap().fwnn.unwrap(), w);
     // Shape checks.
+    let with = |w: FwnnWeights| Learned {
+        fwnn: Some(w),
+        ..l.clone()
+    };
     let mut bad = w.clone();
     bad.rules = 3;
     assert!(matches!(
-        fresh.load_learned(&bad),
+        fresh.load_learned(&with(bad)),
         Err(ConfigError::Shape(_))
     ));
     let mut bad = w.clone();
     bad.a[0].pop();
-    assert!(fresh.load_learned(&bad).is_err());
+    assert!(fresh.load_learned(&with(bad)).is_err());
     let mut bad = w.clone();
     bad.w[0][0] = f64::NAN;
+    assert!(fresh.load_learned(&with(bad)).is_err());
+    let mut bad = l.clone();
+    bad.e_i = Some([f64::NAN, 0.0]);
     assert!(fresh.load_learned(&bad).is_err());
     let mut asmc = Controller::new(&ControllerConfig {
         kind: ControllerKind::Asmc,
         ..Default::default()
     })
     .unwrap();
-    assert!(asmc.learned().is_none());
-    assert!(asmc.load_learned(&w).is_err());
+    // ASMC checkpoints its adaptive gains, and refuses an FWNN checkpoint.
+    let k = asmc.learned().unwrap();
+    assert!(k.fwnn.is_none() && k.asmc_k_hat.is_some());
+    assert!(asmc.load_learned(&l).is_err());
+    assert!(fresh.load_learned(&k).is_err());
     let (s, r) = circle(0);
     assert_ne!(asmc.step(&s, &r).slip_flags & slip_flags::NO_OBSERVER, 0);
 }

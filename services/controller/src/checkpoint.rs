@@ -1,4 +1,8 @@
-//! FWNN checkpoints: what the network learned survives a restart.
+//! Checkpoints: what the controller learned survives a restart.
+//!
+//! [`Learned`]: the FWNN weights (or the ASMC gains) and, as warm-start priors dated by the
+//! sample time, the slip estimate and the integral state (see `docs/control.md`, "Checkpoint
+//! and warm start"). A checkpoint of the earlier FWNN-only format still loads.
 //!
 //! One JSON file per robot, `<dir>/<robot>.fwnn.json`, written atomically (temporary file,
 //! then rename) so a crash mid-write leaves the previous checkpoint intact. A checkpoint whose
@@ -7,7 +11,7 @@
 
 use std::path::{Path, PathBuf};
 
-use wmr_control::{Controller, FwnnWeights};
+use wmr_control::{Controller, Learned};
 
 /// File of `robot`'s checkpoint in `dir`.
 pub fn path(dir: &Path, robot: &str) -> PathBuf {
@@ -15,7 +19,7 @@ pub fn path(dir: &Path, robot: &str) -> PathBuf {
 }
 
 /// Writes `weights` to `file` atomically.
-pub fn save(file: &Path, weights: &FwnnWeights) -> std::io::Result<()> {
+pub fn save(file: &Path, weights: &Learned) -> std::io::Result<()> {
     if let Some(parent) = file.parent() {
         std::fs::create_dir_all(parent)?;
     }
@@ -25,7 +29,7 @@ pub fn save(file: &Path, weights: &FwnnWeights) -> std::io::Result<()> {
     std::fs::rename(&tmp, file)
 }
 
-/// Saves the controller's learned weights, if it has any. Logs the outcome.
+/// Saves the controller's learned state, if it has any. Logs the outcome.
 pub fn save_controller(file: &Path, controller: &Controller) {
     let Some(weights) = controller.learned() else {
         return;
@@ -41,7 +45,7 @@ pub fn restore(file: &Path, controller: &mut Controller) -> bool {
     if controller.learned().is_none() || !file.exists() {
         return false;
     }
-    let weights: FwnnWeights = match std::fs::read_to_string(file)
+    let weights: Learned = match std::fs::read_to_string(file)
         .map_err(|e| e.to_string())
         .and_then(|t| serde_json::from_str(&t).map_err(|e| e.to_string()))
     {
@@ -53,7 +57,15 @@ pub fn restore(file: &Path, controller: &mut Controller) -> bool {
     };
     match controller.load_learned(&weights) {
         Ok(()) => {
-            tracing::info!(file = %file.display(), rules = weights.rules, "FWNN weights restored");
+            tracing::info!(
+                file = %file.display(),
+                fwnn_rules = weights.fwnn.as_ref().map(|f| f.rules),
+                asmc = weights.asmc_k_hat.is_some(),
+                slip_prior = weights.slip.is_some(),
+                e_i_prior = weights.e_i.is_some(),
+                t_ns = weights.t_ns,
+                "checkpoint restored"
+            );
             true
         }
         Err(e) => {
