@@ -72,11 +72,19 @@ fn progress_printer(enabled: bool) -> impl FnMut(&Simulation) {
         }
         next += Duration::from_secs(1);
         let wall = start.elapsed().as_secs_f64();
+        // Current tracking error of the true pose, in the robot frame.
+        let s = sim.state();
+        let r = sim.scenario().reference.at(sim.time());
+        let (dx, dy) = (r[0] - s[0], r[1] - s[1]);
+        let (sn, cs) = s[2].sin_cos();
         eprint!(
-            "\r  t = {:6.2} s / {:.1} s   {:7.0} steps/s   ",
+            "\r  t = {:6.2} s / {:.1} s   {:7.0} steps/s   x_e {:+.1e} m  y_e {:+.1e} m  θ_e {:+.1e} rad   ",
             sim.time(),
             sim.scenario().duration_s,
-            sim.step_index() as f64 / wall
+            sim.step_index() as f64 / wall,
+            cs * dx + sn * dy,
+            -sn * dx + cs * dy,
+            wmr_control::kinematic::wrap_angle(r[2] - s[2]),
         );
     }
 }
