@@ -492,9 +492,11 @@ mod tests {
     fn nan_and_garbage_are_counted_and_never_reach_a_torque() {
         let mut lp = RobotLoop::new("r1", &ServiceConfig::default()).unwrap();
         let now = Instant::now();
-        let mut nan = SensorSample::default();
-        nan.valid = sensor_valid::ALL;
-        nan.omega_l = f64::NAN;
+        let nan = SensorSample {
+            valid: sensor_valid::ALL,
+            omega_l: f64::NAN,
+            ..Default::default()
+        };
         assert!(lp.on_sensor(&encode(&nan), now).torque.is_none());
         assert!(lp.on_sensor(b"not a payload at all", now).torque.is_none());
         assert!(lp.on_sensor(&sample(1)[..20], now).torque.is_none());
