@@ -10,10 +10,15 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use wmr_link::{fast_publisher, leading_publisher, LinkError};
+use wmr_protocol::validate::check_torque;
 use wmr_protocol::{decode, encode_into, keys, slip_flags, SlipEstimate, TorqueCommand};
 use wmr_protocol::{PlantTruth, ReferenceSample, SensorSample};
 use zenoh::pubsub::{Publisher, Subscriber};
 use zenoh::{Session, Wait};
+
+/// Largest torque command the plant accepts at all [N·m]; the scenario's actuator limit then
+/// clips what is applied.
+pub const MAX_CREDIBLE_TORQUE: f64 = 1.0e4;
 
 /// A torque command and when it arrived.
 #[derive(Debug, Clone, Copy)]
@@ -52,7 +57,17 @@ impl PlantLink {
             .declare_subscriber(keys::torque(robot))
             .callback(move |s| {
                 let at = Instant::now();
-                match decode::<TorqueCommand>(&s.payload().to_bytes()) {
+                // A base never applies a torque it cannot trust: undecodable, NaN or beyond
+                // what any actuator of this class could mean is counted and dropped.
+                let checked = decode::<TorqueCommand>(&s.payload().to_bytes())
+                    .map_err(|e| e.to_string())
+                    .and_then(|cmd| {
+                        check_torque("tau_l", cmd.tau_l, MAX_CREDIBLE_TORQUE)
+                            .and(check_torque("tau_r", cmd.tau_r, MAX_CREDIBLE_TORQUE))
+                            .map(|()| cmd)
+                            .map_err(|e| e.to_string())
+                    });
+                match checked {
                     Ok(cmd) => {
                         let _ = ttx.send(Arrival { cmd, at });
                     }
