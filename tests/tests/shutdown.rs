@@ -12,7 +12,12 @@ fn sigterm_publishes_a_final_zero_torque_and_exits_zero() {
     let dir = scratch_dir("shutdown");
     let file = scenario("paper-circle-slip");
     let endpoint = free_endpoint();
-    let config = service_config(&dir, &file, "fwnn-smo", "robots = [\"r1\"]\nwatchdog_periods = 1000");
+    let config = service_config(
+        &dir,
+        &file,
+        "fwnn-smo",
+        "robots = [\"r1\"]\nwatchdog_periods = 1000",
+    );
     let ctrl = ControllerProc::start(&endpoint, &["--config", config.to_str().unwrap()]);
     let obs = Observer::connect(&endpoint, "r1");
     let alive = |obs: &Observer| {
@@ -27,8 +32,14 @@ fn sigterm_publishes_a_final_zero_torque_and_exits_zero() {
             replies.recv_async().await.is_ok()
         })
     };
-    let mut plant = spawn_plant(&endpoint, &["--scenario", file.to_str().unwrap(), "--timeout-s", "2"]);
-    assert!(obs.wait_torques(Duration::from_secs(30), |t| t.len() > 2000), "running");
+    let mut plant = spawn_plant(
+        &endpoint,
+        &["--scenario", file.to_str().unwrap(), "--timeout-s", "2"],
+    );
+    assert!(
+        obs.wait_torques(Duration::from_secs(30), |t| t.len() > 2000),
+        "running"
+    );
     assert!(alive(&obs), "liveliness token present while serving");
     let status = ctrl.stop();
     assert!(status.success(), "exit status {status:?}");
@@ -37,7 +48,10 @@ fn sigterm_publishes_a_final_zero_torque_and_exits_zero() {
     assert_eq!(last.mode, ControllerMode::SafeStop);
     assert_eq!((last.tau_l, last.tau_r), (0.0, 0.0));
     let (_, s) = *obs.statuses.lock().unwrap().last().unwrap();
-    assert_eq!((s.mode, s.reason), (ControllerMode::SafeStop, ModeReason::Shutdown));
+    assert_eq!(
+        (s.mode, s.reason),
+        (ControllerMode::SafeStop, ModeReason::Shutdown)
+    );
     assert!(!alive(&obs), "liveliness token withdrawn");
     // The plant, left without a controller, ends with a clear error instead of hanging.
     let status = wait_timeout(&mut plant, Duration::from_secs(30)).expect("plant gives up");
