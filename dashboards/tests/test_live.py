@@ -5,7 +5,9 @@ the plant on a short scenario. Reads the `.rrd` back and checks the path, errors
 slip series: one sample per plant step (less the samples the dashboard reports Zenoh dropped),
 each step's values equal to the plant's CSV, and the numbers the plant printed in its JSON
 summary; one control torque per step, the watchdog's safe-stop torques apart with their events.
-Finally renders the recording in the headless viewer and checks the picture is not blank.
+Finally renders the recording in the real viewer (headless) once it is drawn, and checks from
+the picture of each panel that the path, errors, torques and slip are drawn in it and that the
+floor is y-up.
 
 Never skipped: without the binaries it fails and says how to build them. Environment:
 WMR_LIVE_SCENARIO (a scenario file), WMR_UPDATE_DOCS_IMG=1 (copy the screenshot and a figure
@@ -28,7 +30,9 @@ import numpy as np
 import pytest
 
 from wmr_dashboard import figures, recording, series
-from wmr_dashboard.screenshot import is_blank, pixel_stats, screenshot
+from wmr_dashboard.pixels import is_blank, pixel_stats
+from wmr_dashboard.screenshot import screenshot
+from wmr_dashboard.viewer_check import floor_marker, not_drawn, panel_report
 
 REPO = Path(__file__).resolve().parents[2]
 BIN = REPO / "target" / "release"
@@ -228,15 +232,29 @@ def test_recorded_values_match_what_the_plant_printed(live_run):
     print(f"steps where the plant applied the safe-stop zero: {int(differ.sum())}", file=sys.stderr)
 
 
-def test_screenshot_of_the_viewer_is_not_blank(live_run):
-    out = live_run["tmp"] / "viewer.png"
-    t0 = time.monotonic()
-    screenshot(live_run["rrd"], out, size="1280x720")
-    live_run["timings"]["screenshot_s"] = time.monotonic() - t0
-    stats = pixel_stats(out)
-    assert not is_blank(out), stats
-    made = figures.make_figures([series.load(live_run["rrd"], "fwnn-smo (live)")], live_run["tmp"] / "fig")
+def test_screenshot_of_the_viewer_shows_the_data(live_run):
+    """The real viewer, headless, once the recording is drawn: the path, errors, torques and
+    slip each drawn across their panel (by series colour; `test_viewer_check` shows the same
+    check fails on empty panels), the robot marker where the plant's last pose is on a y-up
+    floor, and a picture small enough for the README."""
+    tmp = live_run["tmp"]
+    cap = screenshot(live_run["rrd"], tmp / "viewer.png", size="1600x900", max_size=1600,
+                     views_dir=tmp / "views")
+    live_run["timings"].update({f"screenshot_{k}": round(v, 2) for k, v in cap.timings.items()})
+    stats = pixel_stats(cap.viewer)
+    assert not is_blank(cap.viewer), stats
+    report = panel_report(cap.views, ROBOT)
+    print("screenshot column coverage", report, file=sys.stderr)
+    assert not not_drawn(report), report
+    plant = _plant_csv(live_run["csv"])
+    x, y = plant["x"], plant["y"]
+    want = ((x[-1] - x.min()) / np.ptp(x), (y[-1] - y.min()) / np.ptp(y))
+    got = floor_marker(cap.views[f"/{ROBOT}/floor"])
+    assert got is not None, "no robot marker on the floor"
+    assert abs(got[0] - want[0]) < 0.1 and abs(got[1] - want[1]) < 0.1, (got, want)
+    assert stats["shape"][1] <= 1600 and cap.viewer.stat().st_size < 300_000, (stats, cap.viewer.stat())
+    made = figures.make_figures([series.load(live_run["rrd"], "fwnn-smo (live)")], tmp / "fig")
     assert any(p.name == "path.png" for p in made)
     if os.environ.get("WMR_UPDATE_DOCS_IMG") == "1":
-        shutil.copy(out, REPO / "docs" / "img" / "dashboard.png")
-        shutil.copy(live_run["tmp"] / "fig" / "path.png", REPO / "docs" / "img" / "figure-path.png")
+        shutil.copy(cap.viewer, REPO / "docs" / "img" / "dashboard.png")
+        shutil.copy(tmp / "fig" / "path.png", REPO / "docs" / "img" / "figure-path.png")

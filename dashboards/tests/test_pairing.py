@@ -60,6 +60,8 @@ def test_errors_pair_by_seq_and_losses_are_reported(tmp_path):
     rec, lg = _record(tmp_path)
     assert lg.seqs.lost() == {"reference": len(DROP_REFERENCE), "truth": len(DROP_TRUTH)}
     assert lg.seqs.duplicates["reference"] == 1
+    t, _ = rec.scalars("/r1/speed/v_r")  # the re-sent reference is counted, not plotted twice
+    assert len(np.unique(t)) == len(t) == STEPS - len(DROP_REFERENCE)
     truth = {m.seq: m for m in (decode(p) for k, p in synthetic.run(steps=STEPS) if k.endswith("/truth"))}
     refs = {m.seq: m for m in (decode(p) for k, p in synthetic.run(steps=STEPS) if k.endswith("/reference"))}
     keep = sorted(set(range(STEPS)) - DROP_TRUTH - DROP_REFERENCE)

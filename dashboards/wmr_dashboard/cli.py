@@ -3,7 +3,7 @@
     wmr-dashboard [live] (--spawn | --connect URL | --save FILE.rrd)... [--robot ID]...
                   [--zenoh-connect EP]... [--zenoh-config FILE] [--duration S] [--idle-exit S]
     wmr-dashboard figures RUN.csv|RUN.rrd... [--label NAME]... [--out DIR]
-    wmr-dashboard screenshot FILE.rrd [--out PNG] [--size WxH]
+    wmr-dashboard screenshot FILE.rrd [--out PNG] [--size WxH] [--max-size PX] [--views DIR [--robot ID]]
 
 `live` (the default) subscribes to `wmr/<robot>/**` (every robot without `--robot`) and logs
 to Rerun; on exit it prints a JSON summary (samples per series) as its last stdout line.
@@ -74,16 +74,29 @@ def _figures(argv: list[str]) -> int:
 
 def _screenshot(argv: list[str]) -> int:
     p = argparse.ArgumentParser(prog="wmr-dashboard screenshot",
-                                description="Render a recording in the headless Rerun viewer.")
+                                description="Render a recording in the headless Rerun viewer, once drawn.")
     p.add_argument("rrd", type=Path)
     p.add_argument("--out", type=Path, default=Path("screenshot.png"))
-    p.add_argument("--size", default="1600x900")
+    p.add_argument("--size", default="1600x900", help="viewer window, logical points")
+    p.add_argument("--max-size", type=int, default=1600, help="longest side of the PNG [px]")
+    p.add_argument("--views", type=Path, metavar="DIR", help="also one PNG per view here")
+    p.add_argument("--robot", help="check that this robot's path, errors, torques and slip are "
+                   "drawn (exit 1 if not; needs --views)")
     a = p.parse_args(argv)
-    from .screenshot import is_blank, screenshot
+    if a.robot and not a.views:
+        p.error("--robot needs --views DIR")
+    from .screenshot import screenshot
 
-    out = screenshot(a.rrd, a.out, a.size)
-    print(out)
-    return 1 if is_blank(out) else 0
+    cap = screenshot(a.rrd, a.out, a.size, a.max_size, views_dir=a.views)
+    print(cap.viewer)
+    if a.robot:
+        from .viewer_check import not_drawn, panel_report
+
+        missing = not_drawn(panel_report(cap.views, a.robot))
+        if missing:
+            print(f"not drawn: {', '.join(missing)}", file=sys.stderr)
+            return 1
+    return 0
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -24,7 +24,8 @@ Tracking errors pair a truth sample with the reference of the same `seq` (the pl
 index), as the plant's own metrics do; whatever arrives first waits for the other. The
 controller's sensor watchdog publishes an extra zero torque (mode SafeStop, the seq and
 `t_ns` of the last sample) when the samples stop for a few ms: it goes to `torque/stop_*`,
-drawn as markers in the torque panel, so `tau_l`/`tau_r` keep one control torque per step.
+drawn as markers in the torque panel, so `tau_l`/`tau_r` keep one control torque per step. A reference the lockstep plant re-sends
+(with the step's sensor sample, when its torque is late) is counted, and logged once.
 """
 
 from __future__ import annotations
@@ -80,6 +81,8 @@ POINT_SERIES = {"torque/stop_l", "torque/stop_r"}
 STOP_MODES = (ControllerMode.SafeStop, ControllerMode.Fault)
 # A truth or reference still unpaired this many steps behind the newest pair lost its partner.
 PAIR_WINDOW = 1000
+# A re-sent reference repeats one of the last this many steps.
+RESEND_WINDOW = 64
 
 
 def time_column(t_ns) -> rr.TimeColumn:
@@ -129,6 +132,7 @@ class RobotLogger:
         self._truth_wait: dict[int, object] = {}  # seq -> PlantTruth without its reference yet
         self._paired_seq = -1  # newest seq with both truth and reference
         self._torque_seq = -1  # newest seq of a control torque
+        self._ref_newest, self._ref_recent = -1, set()  # newest reference seq, the last few seen
         self.seqs = SeqTracker()
         self.counts: collections.Counter = collections.Counter()
         # Rerun draws 2D views y-down. A half turn (on a child of the view origin, whose own
@@ -141,16 +145,20 @@ class RobotLogger:
     def _path(self, leaf: str) -> str:
         return f"/{self.robot}/{leaf}"
 
-    def scalars(self, leaf: str, t_ns, values) -> None:
-        """One scalar series, column-wise."""
-        if len(t_ns) == 0:
-            return
+    def style(self, leaf: str) -> None:
+        """The legend name and colour of one series (static, once)."""
         if leaf not in self.styled and leaf in SERIES_STYLE:
             name, color = SERIES_STYLE[leaf]
             style = (rr.SeriesPoints(names=name, colors=[color], markers="cross", marker_sizes=4.0)
                      if leaf in POINT_SERIES else rr.SeriesLines(names=name, colors=[color]))
             self.rec.log(self._path(leaf), style, static=True)
             self.styled.add(leaf)
+
+    def scalars(self, leaf: str, t_ns, values) -> None:
+        """One scalar series, column-wise."""
+        if len(t_ns) == 0:
+            return
+        self.style(leaf)
         self.rec.send_columns(
             self._path(leaf),
             indexes=[time_column(t_ns)],
@@ -209,12 +217,24 @@ class RobotLogger:
         if not items:
             return
         self.seqs.saw("reference", items)
-        msgs = [m for _, m in items]
-        t = [m.t_ns for m in msgs]
-        for m in msgs:
+        msgs = []
+        for _, m in items:
             if m.seq < self._paired_seq - PAIR_WINDOW:  # the plant started again from step 0
                 self._restart()
+            if m.seq < self._ref_newest - PAIR_WINDOW:
+                self._ref_recent.clear()
+                self._ref_newest = m.seq
+            if m.seq in self._ref_recent:  # re-sent with the step's sensor sample: keep the first
+                continue
+            self._ref_recent.add(m.seq)
+            self._ref_newest = max(self._ref_newest, m.seq)
+            msgs.append(m)
             self._refs[m.seq] = (m.x_r, m.y_r, m.theta_r)
+        if len(self._ref_recent) > 2 * RESEND_WINDOW:
+            self._ref_recent = {q for q in self._ref_recent if q > self._ref_newest - RESEND_WINDOW}
+        if not msgs:
+            return
+        t = [m.t_ns for m in msgs]
         self.reference_trail.extend([m.x_r for m in msgs], [m.y_r for m in msgs])
         self.rec.set_time(TIMELINE, duration=np.timedelta64(int(t[-1]), "ns"))
         self.rec.log(
