@@ -536,6 +536,21 @@ fn run(args: &Args) -> Result<Report, String> {
         kernel_conn = Some(c);
     }
 
+    // Unix sockets: connect once the listeners' files exist (Zenoh would retry, noisily).
+    if args.transport == Transport::Unix {
+        let until = Instant::now() + Duration::from_secs(10);
+        let mut socks: Vec<&str> = vec![&plan.pong_listen];
+        socks.extend(plan.controller_listen.as_deref());
+        for ep in socks {
+            let path = Path::new(ep.trim_start_matches("unixsock-stream/"));
+            while !path.exists() && Instant::now() < until {
+                controller.check()?;
+                pong.check()?;
+                std::thread::sleep(Duration::from_millis(10));
+            }
+        }
+    }
+
     // This process: a session of the plant's kind, connected to both.
     let mut zargs = args.zenoh.clone();
     zargs.zenoh_config = plan.zenoh_config.clone();
