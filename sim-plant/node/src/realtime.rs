@@ -77,6 +77,9 @@ pub fn run(
                 rtt.record_ns(at.saturating_duration_since(sent).as_nanos() as u64);
                 if at > deadline_of(k) {
                     stats.late += 1;
+                    if sent > deadline_of(k) {
+                        stats.late_sample_sent_late += 1;
+                    }
                 }
             }
             _ => stats.missing += 1,

@@ -77,4 +77,7 @@ pub struct LoopStats {
     pub overruns: u64,
     /// Real-time only: fraction of steps whose torque missed its period (late + missing).
     pub deadline_miss_ratio: Option<f64>,
+    /// Real-time only: of the late commands, those whose sample was itself published after its
+    /// period had ended (the plant was behind after an overrun; no loop could have made it).
+    pub late_sample_sent_late: u64,
 }
