@@ -4,6 +4,7 @@
 //! - [`plant`]: wheel-space dynamics M̄ η̇ + C̄ η + τ_d = τ, RK4, torque held per period;
 //! - [`sensors`]: encoders, IMU yaw rate, pose, ground speed with rate/noise/bias, seeded;
 //! - [`scenario`]: TOML scenarios (reference, slip schedule, sensors, limits, controller overrides);
+//! - [`report`]: the result table printed by `wmr-eval` and `wmr-plant`;
 //! - [`sim`]: [`Simulation`] (`sample` / `apply` / `record_slip_estimate` / `summary`) and
 //!   [`run_closed_loop`].
 
@@ -11,6 +12,7 @@
 #![allow(rustdoc::broken_intra_doc_links)]
 
 pub mod plant;
+pub mod report;
 pub mod scenario;
 pub mod sensors;
 pub mod sim;

@@ -324,19 +324,9 @@ impl RobotLoop {
             // retransmission of the last sample is still a duplicate).
             self.sensor_restart_allowed = true;
             self.reference_restart_allowed = true;
-            let last = self.last_sample.unwrap_or_default();
-            tracing::warn!(robot = %self.robot, last_seq = last.seq, "sensor watchdog: safe-stop, zero torque");
-            encode_into(
-                &TorqueCommand {
-                    seq: last.seq,
-                    t_ns: last.t_ns,
-                    tau_l: 0.0,
-                    tau_r: 0.0,
-                    saturated: 0,
-                    mode: ControllerMode::SafeStop,
-                },
-                &mut self.torque_buf,
-            );
+            let last_seq = self.last_sample.unwrap_or_default().seq;
+            tracing::warn!(robot = %self.robot, last_seq, "sensor watchdog: safe-stop, zero torque");
+            self.encode_zero_torque();
             self.since_status = 0;
             self.encode_status();
             return Outgoing {
@@ -363,18 +353,7 @@ impl RobotLoop {
     pub fn on_shutdown(&mut self) -> Outgoing<'_> {
         self.mode = ControllerMode::SafeStop;
         self.reason = ModeReason::Shutdown;
-        let last = self.last_sample.unwrap_or_default();
-        encode_into(
-            &TorqueCommand {
-                seq: last.seq,
-                t_ns: last.t_ns,
-                tau_l: 0.0,
-                tau_r: 0.0,
-                saturated: 0,
-                mode: ControllerMode::SafeStop,
-            },
-            &mut self.torque_buf,
-        );
+        self.encode_zero_torque();
         self.encode_status();
         Outgoing {
             torque: Some(&self.torque_buf),
@@ -403,6 +382,22 @@ impl RobotLoop {
             watchdog_trips: self.watchdog_trips,
             counters: self.counters,
         }
+    }
+
+    /// A safe-stop zero torque, stamped with the last sample it follows.
+    fn encode_zero_torque(&mut self) {
+        let last = self.last_sample.unwrap_or_default();
+        encode_into(
+            &TorqueCommand {
+                seq: last.seq,
+                t_ns: last.t_ns,
+                tau_l: 0.0,
+                tau_r: 0.0,
+                saturated: 0,
+                mode: ControllerMode::SafeStop,
+            },
+            &mut self.torque_buf,
+        );
     }
 
     fn encode_status(&mut self) {

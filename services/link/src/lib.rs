@@ -122,19 +122,36 @@ pub async fn open_session(args: &ZenohArgs, role: Role) -> Result<Session, LinkE
     Ok(session)
 }
 
+async fn publisher(
+    session: &Session,
+    key: String,
+    priority: Priority,
+    express: bool,
+    congestion: CongestionControl,
+) -> Result<zenoh::pubsub::Publisher<'static>, LinkError> {
+    session
+        .declare_publisher(key)
+        .priority(priority)
+        .express(express)
+        .congestion_control(congestion)
+        .await
+        .map_err(|e| LinkError::Open(e.to_string()))
+}
+
 /// Declares a publisher with the control loop's QoS: express (no batching), real-time
 /// priority, and drop rather than block when congested (a late command is worth nothing).
 pub async fn fast_publisher(
     session: &Session,
     key: String,
 ) -> Result<zenoh::pubsub::Publisher<'static>, LinkError> {
-    session
-        .declare_publisher(key)
-        .priority(Priority::RealTime)
-        .express(true)
-        .congestion_control(CongestionControl::Drop)
-        .await
-        .map_err(|e| LinkError::Open(e.to_string()))
+    publisher(
+        session,
+        key,
+        Priority::RealTime,
+        true,
+        CongestionControl::Drop,
+    )
+    .await
 }
 
 /// Declares a publisher for a message that is always followed at once by an express message
@@ -147,13 +164,14 @@ pub async fn leading_publisher(
     session: &Session,
     key: String,
 ) -> Result<zenoh::pubsub::Publisher<'static>, LinkError> {
-    session
-        .declare_publisher(key)
-        .priority(Priority::RealTime)
-        .express(false)
-        .congestion_control(CongestionControl::Drop)
-        .await
-        .map_err(|e| LinkError::Open(e.to_string()))
+    publisher(
+        session,
+        key,
+        Priority::RealTime,
+        false,
+        CongestionControl::Drop,
+    )
+    .await
 }
 
 /// Declares a publisher for low-rate data (status): default priority, never dropped.
@@ -161,12 +179,14 @@ pub async fn status_publisher(
     session: &Session,
     key: String,
 ) -> Result<zenoh::pubsub::Publisher<'static>, LinkError> {
-    session
-        .declare_publisher(key)
-        .priority(Priority::Data)
-        .congestion_control(CongestionControl::Block)
-        .await
-        .map_err(|e| LinkError::Open(e.to_string()))
+    publisher(
+        session,
+        key,
+        Priority::Data,
+        false,
+        CongestionControl::Block,
+    )
+    .await
 }
 
 #[cfg(test)]

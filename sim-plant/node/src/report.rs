@@ -2,6 +2,7 @@
 //! and one JSON object (the evaluation summary's keys, plus `loop`) as the last stdout line.
 
 use serde::Serialize;
+use wmr_sim::report::{table_header, table_row};
 use wmr_sim::EvalSummary;
 
 use crate::stats::{LoopStats, Percentiles};
@@ -30,7 +31,9 @@ pub fn render(s: &PlantSummary) -> String {
     let l = &s.loop_stats;
     let mut out = String::new();
     out.push_str(&table_header());
+    out.push('\n');
     out.push_str(&table_row(e));
+    out.push('\n');
     out.push_str(&format!(
         "loop: {} clock, {} steps, {:.0} steps/s, {} retransmits, {} late, {} missing, {} rejected\n",
         l.clock, l.steps, l.steps_per_s, l.retransmits, l.late, l.missing, l.rejected
@@ -45,33 +48,4 @@ pub fn render(s: &PlantSummary) -> String {
         ));
     }
     out
-}
-
-/// Header of the result table.
-pub fn table_header() -> String {
-    format!(
-        "| {:<26} | {:<8} | {:<8} | {:>9} | {:>9} | {:>9} | {:>9} | {:>9} | {:>7} | {:>9} |\n|{}|\n",
-        "scenario", "control", "diverged", "max|x_e|", "max|y_e|", "max|θ_e|", "slip l", "slip r", "peak τ", "chatter",
-        "-".repeat(130)
-    )
-}
-
-/// One row of the result table.
-pub fn table_row(s: &EvalSummary) -> String {
-    let slip = match &s.slip {
-        Some(sl) => format!("{:9.2e} | {:9.2e}", sl.max_err_l, sl.max_err_r),
-        None => format!("{:>9} | {:>9}", "-", "-"),
-    };
-    format!(
-        "| {:<26} | {:<8} | {:<8} | {:9.2e} | {:9.2e} | {:9.2e} | {} | {:7.3} | {:9.2e} |\n",
-        s.scenario,
-        s.controller,
-        s.diverged,
-        s.max_abs.x_e,
-        s.max_abs.y_e,
-        s.max_abs.theta_e,
-        slip,
-        s.torque.peak,
-        s.torque.chatter_rms
-    )
 }

@@ -7,7 +7,8 @@
 use clap::Parser;
 use std::path::PathBuf;
 use wmr_control::ControllerKind;
-use wmr_sim::{run_closed_loop, EvalSummary, Scenario};
+use wmr_sim::report::{table_header, table_row};
+use wmr_sim::{run_closed_loop, Scenario};
 
 #[derive(Parser, Debug)]
 #[command(
@@ -33,25 +34,6 @@ struct Args {
     /// Controller override as a TOML fragment, e.g. 'fwnn.rules = 3' (repeatable).
     #[arg(long = "set")]
     set: Vec<String>,
-}
-
-fn row(s: &EvalSummary) -> String {
-    let slip = match &s.slip {
-        Some(sl) => format!("{:9.2e} | {:9.2e}", sl.max_err_l, sl.max_err_r),
-        None => format!("{:>9} | {:>9}", "-", "-"),
-    };
-    format!(
-        "| {:<26} | {:<8} | {:<5} | {:9.2e} | {:9.2e} | {:9.2e} | {} | {:7.3} | {:9.2e} |",
-        s.scenario,
-        s.controller,
-        s.diverged,
-        s.max_abs.x_e,
-        s.max_abs.y_e,
-        s.max_abs.theta_e,
-        slip,
-        s.torque.peak,
-        s.torque.chatter_rms
-    )
 }
 
 fn main() {
@@ -101,22 +83,9 @@ fn main() {
         }
     }
     if args.compare || !args.json {
-        println!(
-            "| {:<26} | {:<8} | {:<5} | {:>9} | {:>9} | {:>9} | {:>9} | {:>9} | {:>7} | {:>9} |",
-            "scenario",
-            "ctrl",
-            "div",
-            "max|x_e|",
-            "max|y_e|",
-            "max|θ_e|",
-            "slip_l",
-            "slip_r",
-            "peak τ",
-            "chatter"
-        );
-        println!("|{}|", ["---"; 10].join("|"));
+        println!("{}", table_header());
         for s in &all {
-            println!("{}", row(s));
+            println!("{}", table_row(s));
         }
     }
     if args.json {

@@ -1,0 +1,42 @@
+//! The result table of an evaluation, shared by `wmr-eval` and `wmr-plant` so both print the
+//! same markdown rows for the same [`EvalSummary`].
+
+use crate::sim::EvalSummary;
+
+/// Header and separator of the result table (two lines, no trailing newline).
+pub fn table_header() -> String {
+    format!(
+        "| {:<26} | {:<8} | {:<5} | {:>9} | {:>9} | {:>9} | {:>9} | {:>9} | {:>7} | {:>9} |\n|{}|",
+        "scenario",
+        "ctrl",
+        "div",
+        "max|x_e|",
+        "max|y_e|",
+        "max|θ_e|",
+        "slip_l",
+        "slip_r",
+        "peak τ",
+        "chatter",
+        ["---"; 10].join("|")
+    )
+}
+
+/// One row of the result table (no trailing newline).
+pub fn table_row(s: &EvalSummary) -> String {
+    let slip = match &s.slip {
+        Some(sl) => format!("{:9.2e} | {:9.2e}", sl.max_err_l, sl.max_err_r),
+        None => format!("{:>9} | {:>9}", "-", "-"),
+    };
+    format!(
+        "| {:<26} | {:<8} | {:<5} | {:9.2e} | {:9.2e} | {:9.2e} | {} | {:7.3} | {:9.2e} |",
+        s.scenario,
+        s.controller,
+        s.diverged,
+        s.max_abs.x_e,
+        s.max_abs.y_e,
+        s.max_abs.theta_e,
+        slip,
+        s.torque.peak,
+        s.torque.chatter_rms
+    )
+}
