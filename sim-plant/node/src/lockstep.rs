@@ -8,6 +8,7 @@
 use std::sync::mpsc::RecvTimeoutError;
 use std::time::{Duration, Instant};
 
+use wmr_protocol::ControllerMode;
 use wmr_sim::Simulation;
 
 use crate::link::PlantLink;
@@ -55,8 +56,14 @@ pub fn run(
         // Stamped just before the sensor sample's put (not after the truth's).
         let sent = link.publish_step(&s, &r, &t);
         let mut last_send = sent;
+        let mut resent = false;
         let tau = loop {
             match link.torques.recv_timeout(opts.retry) {
+                // A safe-stop zero stamped with this sample can be the controller's watchdog
+                // (the real answer was lost and the controller then went quiet), not its
+                // answer: only take it once the sample was sent again, when the controller
+                // repeats its cached answer to this very sample.
+                Ok(a) if a.cmd.mode == ControllerMode::SafeStop && !resent => {}
                 Ok(a) if a.cmd.seq == s.seq && a.cmd.t_ns == s.t_ns => {
                     rtt.record_ns(a.at.saturating_duration_since(last_send).as_nanos() as u64);
                     break [a.cmd.tau_l, a.cmd.tau_r];
@@ -75,6 +82,7 @@ pub fn run(
             }
             if last_send.elapsed() >= opts.retry {
                 last_send = link.republish(&s, &r);
+                resent = true;
                 stats.retransmits += 1;
             }
         };
