@@ -75,7 +75,7 @@ def test_invalid_vector_raises_the_named_error(vec):
 def test_wrong_header_and_version_give_clear_errors():
     good = (GOLDEN / "torque_command.bin").read_bytes()
     with pytest.raises(errors.BadMagic, match="not a wmr-slip payload"):
-        codec.decode(b"XXXX" + good[4:])
+        codec.decode(b"ROS2" + good[4:])
     with pytest.raises(errors.UnsupportedVersion, match="schema version 2"):
         codec.decode(good[:4] + struct.pack("<H", 2) + good[6:])
     with pytest.raises(errors.WrongKind, match="expected SlipEstimate, got TorqueCommand"):
