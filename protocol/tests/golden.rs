@@ -72,21 +72,6 @@ fn error_name(e: &DecodeError) -> &'static str {
     }
 }
 
-fn decode_as_json(bytes: &[u8]) -> Result<Value, DecodeError> {
-    let kind = peek_header(bytes)?.kind;
-    fn j<M: WireMessage>(b: &[u8]) -> Result<Value, DecodeError> {
-        Ok(serde_json::to_value(decode::<M>(b)?).unwrap())
-    }
-    match kind {
-        MessageKind::SensorSample => j::<SensorSample>(bytes),
-        MessageKind::ReferenceSample => j::<ReferenceSample>(bytes),
-        MessageKind::TorqueCommand => j::<TorqueCommand>(bytes),
-        MessageKind::SlipEstimate => j::<SlipEstimate>(bytes),
-        MessageKind::ControllerStatus => j::<ControllerStatus>(bytes),
-        MessageKind::PlantTruth => j::<PlantTruth>(bytes),
-    }
-}
-
 fn build_index() -> (Value, Vec<(String, Vec<u8>)>) {
     let mut files = Vec::new();
     let mut valid = Vec::new();
@@ -136,7 +121,12 @@ fn golden_vectors_match_committed_files() {
     assert_eq!(committed, index, "index.json differs from the examples");
     for v in committed["valid"].as_array().unwrap() {
         let bytes = std::fs::read(dir.join(v["file"].as_str().unwrap())).unwrap();
-        assert_eq!(decode_as_json(&bytes).unwrap(), v["value"], "{}", v["file"]);
+        assert_eq!(
+            common::decode_as_json(&bytes).unwrap(),
+            v["value"],
+            "{}",
+            v["file"]
+        );
         assert_eq!(bytes.len() as u64, v["len"].as_u64().unwrap());
     }
     for v in committed["invalid"].as_array().unwrap() {

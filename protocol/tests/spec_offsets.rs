@@ -2,6 +2,8 @@
 //! (offset, type, name) is written into a payload by hand and must decode to that field.
 //! A spec that drifts from the code fails here.
 
+mod common;
+
 use serde_json::Value;
 use wmr_protocol::*;
 
@@ -66,18 +68,8 @@ fn parse_spec() -> Vec<Section> {
     out
 }
 
-fn decode_json(kind: MessageKind, bytes: &[u8]) -> Value {
-    fn j<M: WireMessage>(b: &[u8]) -> Value {
-        serde_json::to_value(decode::<M>(b).unwrap()).unwrap()
-    }
-    match kind {
-        MessageKind::SensorSample => j::<SensorSample>(bytes),
-        MessageKind::ReferenceSample => j::<ReferenceSample>(bytes),
-        MessageKind::TorqueCommand => j::<TorqueCommand>(bytes),
-        MessageKind::SlipEstimate => j::<SlipEstimate>(bytes),
-        MessageKind::ControllerStatus => j::<ControllerStatus>(bytes),
-        MessageKind::PlantTruth => j::<PlantTruth>(bytes),
-    }
+fn decode_json(bytes: &[u8]) -> Value {
+    common::decode_as_json(bytes).expect("a payload laid out by the spec decodes")
 }
 
 fn find<'a>(v: &'a Value, field: &str) -> Option<&'a Value> {
@@ -127,13 +119,13 @@ fn readme_offsets_match_the_codec() {
                 other => panic!("{}: unknown type {other}", s.name),
             };
             covered += width;
-            let got = decode_json(kind, &bytes);
+            let got = decode_json(&bytes);
             let value = find(&got, &row.field)
                 .unwrap_or_else(|| panic!("{}: no field {}", s.name, row.field));
             match (&expect, value) {
                 (Value::Null, Value::String(_)) => {
                     assert_ne!(
-                        find(&decode_json(kind, &zero), &row.field),
+                        find(&decode_json(&zero), &row.field),
                         Some(value),
                         "{}.{}",
                         s.name,

@@ -1,6 +1,25 @@
-//! Example messages shared by the protocol's integration tests.
+//! Example messages and helpers shared by the protocol's integration tests.
+// Each test crate compiles this module and uses only part of it.
+#![allow(dead_code)]
 
+use serde_json::Value;
 use wmr_protocol::*;
+
+/// Decodes any payload (kind from its header) into the JSON form of its message.
+pub fn decode_as_json(bytes: &[u8]) -> Result<Value, DecodeError> {
+    let kind = peek_header(bytes)?.kind;
+    fn j<M: WireMessage>(b: &[u8]) -> Result<Value, DecodeError> {
+        Ok(serde_json::to_value(decode::<M>(b)?).expect("messages are plain data"))
+    }
+    match kind {
+        MessageKind::SensorSample => j::<SensorSample>(bytes),
+        MessageKind::ReferenceSample => j::<ReferenceSample>(bytes),
+        MessageKind::TorqueCommand => j::<TorqueCommand>(bytes),
+        MessageKind::SlipEstimate => j::<SlipEstimate>(bytes),
+        MessageKind::ControllerStatus => j::<ControllerStatus>(bytes),
+        MessageKind::PlantTruth => j::<PlantTruth>(bytes),
+    }
+}
 
 /// One representative value of every message kind, with distinct non-trivial numbers in
 /// every field so that a decoder that mixes fields up cannot pass.
