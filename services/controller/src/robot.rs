@@ -229,7 +229,6 @@ impl RobotLoop {
         self.last_sample = Some(sample);
         self.last_sample_at = Some(now);
 
-        let previous_mode = self.mode;
         let (mode, reason, out) = match self.reference.at(sample.t_ns) {
             None => (
                 ControllerMode::Waiting,
@@ -248,10 +247,10 @@ impl RobotLoop {
                 }
             }
         };
-        if mode != previous_mode || reason != self.reason {
+        let mode_changed = mode != self.mode || reason != self.reason;
+        if mode_changed {
             tracing::info!(robot = %self.robot, ?mode, ?reason, seq = sample.seq, "mode change");
         }
-        let mode_changed = mode != previous_mode || reason != self.reason;
         self.mode = mode;
         self.reason = reason;
         self.last_output = out;
