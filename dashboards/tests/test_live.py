@@ -118,12 +118,13 @@ def _toml(doc: dict, prefix: tuple[str, ...] = ()) -> list[str]:
 def _service_config(scenario: dict, kind: str, out: Path) -> Path:
     """What `wmr_loop::procs::service_config` writes: the documented defaults (`default.toml`,
     which its test keeps equal to the built-in ones) with the scenario's `[controller]`
-    overrides, the controller `kind`, and the plant's period as the controller's and the
-    service's nominal period (one source of truth, as `wmr-eval` uses it)."""
+    overrides, the controller `kind`, and the plant's period as the service's nominal period
+    (`service.control_period_s`, the one source of truth the controller takes its period from,
+    as `wmr-eval` uses the plant's)."""
     doc = tomllib.loads(DEFAULT_CONFIG.read_text())
     _merge(doc["controller"], scenario.get("controller", {}))
     dt = float(scenario["plant"]["dt_s"])
-    doc["controller"].update(kind=kind, dt=dt)
+    doc["controller"].update(kind=kind)
     doc["service"].update(robots=[ROBOT], control_period_s=dt)
     out.write_text("\n".join(_toml(doc)) + "\n")
     return out

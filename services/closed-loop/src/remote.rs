@@ -208,7 +208,7 @@ pub fn evaluate_trace(
     wall_s: f64,
 ) -> std::io::Result<(EvalSummary, Evaluator)> {
     let trace = Trace::read_csv(trace)?;
-    let planner = Planner::new(scenario.planner);
+    let planner = Planner::new(scenario.planner.clone());
     let mut eval = evaluator(scenario, controller);
     for row in trace.rows() {
         let i_hat = controller

@@ -7,6 +7,7 @@ use crate::fwnn::FwnnConfig;
 use crate::kinematic::KinematicConfig;
 use crate::observer::ObserverConfig;
 use crate::robust::RobustConfig;
+use crate::sample_clock::ClockConfig;
 use crate::time_scale::TimeScaleConfig;
 use crate::traction::TractionConfig;
 use serde::{Deserialize, Serialize};
@@ -86,8 +87,16 @@ impl std::fmt::Display for ControllerKind {
 pub struct ControllerConfig {
     /// Which controller.
     pub kind: ControllerKind,
-    /// Nominal control period dt [s] (used on the first step and when sample times are unusable).
+    /// Nominal control period dt [s]: the base's sample period (first step, the sample clock's
+    /// schedule). Not a configuration key: the service sets it from
+    /// `service.control_period_s`, a scenario from `plant.dt_s` — one source of truth.
+    #[serde(skip)]
     pub dt: f64,
+    /// Sample clock: the interval each step integrates over, from the samples' stamps.
+    pub clock: ClockConfig,
+    /// Encoder scale [s_l, s_r] [1]: each encoder speed is multiplied by it before use
+    /// (effective rolling radius / `robot.r`; `wmr-calibrate` measures it).
+    pub encoder_scale: [f64; 2],
     /// Robot model the controller assumes.
     pub robot: RobotParams,
     /// Kinematic auxiliary controller (eq 30).
@@ -138,6 +147,8 @@ impl Default for ControllerConfig {
         Self {
             kind: ControllerKind::FwnnSmo,
             dt: 1e-3,
+            clock: ClockConfig::default(),
+            encoder_scale: [1.0, 1.0],
             robot: RobotParams::default(),
             kinematic: KinematicConfig::default(),
             observer: ObserverConfig::default(),
@@ -178,17 +189,49 @@ fn nonneg(name: &str, v: f64) -> Result<(), ConfigError> {
     }
 }
 
+/// A controller table must not set `dt`: the nominal period has one source of truth, named by
+/// `source` in the error (`service.control_period_s`, `plant.dt_s`).
+pub fn reject_period_key(controller: &toml::Table, source: &str) -> Result<(), ConfigError> {
+    if controller.contains_key("dt") {
+        return Err(ConfigError::Invalid(format!(
+            "`dt` is not a controller key: the nominal period is {source} (one source of truth)"
+        )));
+    }
+    Ok(())
+}
+
 impl ControllerConfig {
     /// Parse (missing fields take their defaults; unknown fields are an error) and validate.
     pub fn from_toml_str(s: &str) -> Result<Self, ConfigError> {
-        let c: Self = toml::from_str(s).map_err(|e| ConfigError::Parse(e.to_string()))?;
+        let table: toml::Table =
+            toml::from_str(s).map_err(|e| ConfigError::Parse(e.to_string()))?;
+        reject_period_key(&table, "the caller's nominal period")?;
+        let c: Self = toml::Value::Table(table)
+            .try_into()
+            .map_err(|e: toml::de::Error| ConfigError::Parse(e.to_string()))?;
         c.validate()?;
         Ok(c)
     }
 
     /// Check every value's range.
     pub fn validate(&self) -> Result<(), ConfigError> {
-        pos("dt", self.dt)?;
+        if !(self.dt.is_finite() && (1e-5..=0.1).contains(&self.dt)) {
+            return Err(ConfigError::Invalid(format!(
+                "the nominal period must be in [10 µs, 100 ms], got {} s",
+                self.dt
+            )));
+        }
+        self.clock.validate().map_err(ConfigError::Invalid)?;
+        if !self
+            .encoder_scale
+            .iter()
+            .all(|s| s.is_finite() && (0.5..=2.0).contains(s))
+        {
+            return Err(ConfigError::Invalid(format!(
+                "encoder_scale must be in [0.5, 2], got {:?}",
+                self.encoder_scale
+            )));
+        }
         pos("dt_max", self.dt_max)?;
         nonneg("warm_start_max_age_s", self.warm_start_max_age_s)?;
         if !self.robot.is_valid() {
@@ -215,12 +258,6 @@ impl ControllerConfig {
         nonneg("observer.report_tau_s", o.report_tau_s)?;
         nonneg("observer.guard_rel", o.guard_rel)?;
         nonneg("observer.guard_abs", o.guard_abs)?;
-        if (o.k_layer + o.l_lin) * self.dt >= 2.0 {
-            return Err(ConfigError::Invalid(format!(
-                "observer (k_layer + l_lin)·dt = {} ≥ 2: the discrete observer would diverge",
-                (o.k_layer + o.l_lin) * self.dt
-            )));
-        }
         self.fwnn.validate().map_err(ConfigError::Invalid)?;
         let r = &self.robust;
         pos("robust.chi", r.chi)?;
@@ -246,6 +283,12 @@ impl ControllerConfig {
         nonneg("soft_start_s", self.soft_start_s)?;
         nonneg("max_side_slip", self.max_side_slip)?;
         nonneg("estimator.k_lat", e.k_lat)?;
+        nonneg("estimator.rate_tau_s", e.rate_tau_s)?;
+        if !e.ground_speed_bias.is_finite() || e.ground_speed_bias.abs() > 1.0 {
+            return Err(ConfigError::Invalid(
+                "estimator.ground_speed_bias must be finite, |b| ≤ 1 m/s".into(),
+            ));
+        }
         nonneg("estimator.v_lat_max", e.v_lat_max)?;
         let t = &self.traction;
         if !(t.peak_slip.is_finite() && t.peak_slip > 0.0 && t.peak_slip < 1.0) {
@@ -256,12 +299,6 @@ impl ControllerConfig {
         nonneg("traction.omega_margin", t.omega_margin)?;
         pos("traction.wheel_tau_s", t.wheel_tau_s)?;
         pos("traction.dob_tau_s", t.dob_tau_s)?;
-        if self.dt >= t.wheel_tau_s {
-            return Err(ConfigError::Invalid(format!(
-                "traction.wheel_tau_s = {} must exceed dt = {}: the wheel-speed loop would be unstable",
-                t.wheel_tau_s, self.dt
-            )));
-        }
         let ts = &self.time_scale;
         pos("time_scale.slow_rate", ts.slow_rate)?;
         pos("time_scale.recover_rate", ts.recover_rate)?;

@@ -17,6 +17,7 @@ use crate::flags::{saturation, slip as slip_flags};
 use crate::fwnn::{Fwnn, MAX_RULES, N_IN};
 use crate::kinematic::auxiliary;
 use crate::observer::{sine_sat, SlipObserver};
+use crate::sample_clock::SampleClock;
 use crate::time_scale::TimeScaler;
 use crate::traction::TractionControl;
 use nalgebra::{Matrix2, Vector2};
@@ -135,6 +136,8 @@ pub struct Controller {
     scaler: TimeScaler,
     e_i: Vector2<f64>,
     last_t_ns: Option<u64>,
+    /// The sampling schedule the steps' intervals come from.
+    clock: SampleClock,
     /// Last η̂/ω per wheel (the estimator's encoder propagation of v̂) [1].
     last_ratio: Vector2<f64>,
     /// Sample time of the first step since construction or reset (soft start; a warm start
@@ -168,6 +171,7 @@ impl Controller {
             scaler: TimeScaler::default(),
             e_i: Vector2::zeros(),
             last_t_ns: None,
+            clock: SampleClock::new(),
             last_ratio: Vector2::new(1.0, 1.0),
             start_t_ns: None,
             slow: false,
@@ -195,6 +199,7 @@ impl Controller {
         self.scaler.reset();
         self.e_i = Vector2::zeros();
         self.last_t_ns = None;
+        self.clock.reset();
         self.last_ratio = Vector2::new(1.0, 1.0);
         self.start_t_ns = None;
         self.slow = false;
@@ -413,11 +418,22 @@ impl Controller {
             self.apply_warm(sample.t_ns);
         }
         let cfg = &self.cfg;
-        let dt = match self.last_t_ns {
-            Some(t0) if sample.t_ns > t0 => ((sample.t_ns - t0) as f64 * 1e-9).min(cfg.dt_max),
-            _ => cfg.dt,
-        };
+        // The interval this step integrates over: the sample clock's, from the stamps (lost
+        // samples bridged, stamp jitter attenuated), clipped to dt_max.
+        let interval = self.clock.interval(&cfg.clock, sample.t_ns, cfg.dt);
+        let dt = interval.dt.min(cfg.dt_max);
         self.last_t_ns = Some(sample.t_ns);
+        // Encoders through the calibrated scale (effective radius / model radius).
+        let scaled;
+        let sample = if cfg.encoder_scale != [1.0, 1.0] {
+            let mut m = *sample;
+            m.omega_l *= cfg.encoder_scale[0];
+            m.omega_r *= cfg.encoder_scale[1];
+            scaled = m;
+            &scaled
+        } else {
+            sample
+        };
         let t_start = *self.start_t_ns.get_or_insert(sample.t_ns);
         let p = &cfg.robot;
         let st = self
@@ -468,7 +484,17 @@ impl Controller {
             .clamp(-cfg.max_side_slip, cfg.max_side_slip);
         let err = tracking_error(st.x, st.y, st.theta, &r);
         let err_ctl = tracking_error(st.x, st.y, st.theta + beta, &r);
-        let kin = auxiliary(&cfg.kinematic, p, err_ctl, st.v, st.w, &r, cfg.speed_limit);
+        // The error derivatives in η̇_d take the smoothed rates (sensor noise there is
+        // multiplied by M̄ in the feedforward, see EstimatorConfig::rate_tau_s).
+        let kin = auxiliary(
+            &cfg.kinematic,
+            p,
+            err_ctl,
+            st.v_smooth,
+            st.w_smooth,
+            &r,
+            cfg.speed_limit,
+        );
 
         // Dynamic loop.
         let rb = &cfg.robust;
@@ -497,7 +523,8 @@ impl Controller {
         if cfg.kind.has_observer() && cfg.observer_loop_ratio > 0.0 {
             // The observer-fed loop also sees the observer's layer (k_layer [1/s]) and a
             // tyre's slip compliance: its crossover G/λ_min stays k_layer/ratio below it.
-            g_max = g_max.min(inertia * cfg.observer.k_layer / cfg.observer_loop_ratio);
+            let (k_layer, _) = SlipObserver::scheduled_gains(&cfg.observer, dt);
+            g_max = g_max.min(inertia * k_layer / cfg.observer_loop_ratio);
         }
         let (tau_law, u_hat, eval) = match &self.law {
             Law::Hinf(f) => {

@@ -24,8 +24,10 @@
 //! from the last values. With `enabled = false` the raw measurements are used (held when
 //! missing). The noise-equivalent bandwidths were chosen for the `lab` profile
 //! (σ_pose 1 mm, σ_θ 1 mrad, σ_v 5 mm/s at 1 kHz): white noise of variance σ² through a
-//! first-order filter of gain k·dt keeps a variance ≈ σ² k dt/2.
+//! first-order filter of gain k·dt keeps a variance ≈ σ² k dt/2. Every correction gain is the
+//! exact discretisation 1 − e^{−k dt} over the measured interval (`crate::discrete`).
 
+use crate::discrete::step_gain;
 use nalgebra::Vector2;
 use serde::{Deserialize, Serialize};
 use wmr_model::wrap_angle;
@@ -47,6 +49,14 @@ pub struct EstimatorConfig {
     pub k_lat: f64,
     /// Bound of |v̂_lat| [m/s].
     pub v_lat_max: f64,
+    /// Time constant of the smoothed rates v̄, w̄ [s] (0: none). They feed only the kinematic
+    /// loop's error derivatives in η̇_d, whose M̄ η̇_d feedforward otherwise multiplies the
+    /// yaw-rate sensor's white noise by k3 v_r M̄/r per step (measured: 0.01 rad/s of gyro noise
+    /// was 0.55 of the 0.68 N·m torque chatter on the lab circle).
+    pub rate_tau_s: f64,
+    /// Bias of the ground-speed sensor, subtracted from every sample [m/s] (`wmr-calibrate`
+    /// measures it).
+    pub ground_speed_bias: f64,
 }
 
 impl Default for EstimatorConfig {
@@ -58,6 +68,8 @@ impl Default for EstimatorConfig {
             k_v: 0.0,
             k_lat: 6.0,
             v_lat_max: 0.3,
+            rate_tau_s: 0.02,
+            ground_speed_bias: 0.0,
         }
     }
 }
@@ -79,6 +91,10 @@ pub struct EstState {
     pub omega: Vector2<f64>,
     /// Lateral (side-slip) velocity v̂_lat [m/s], robot frame, + left.
     pub v_lat: f64,
+    /// v̂ low-passed with `rate_tau_s` [m/s] (for derivative feedforwards only).
+    pub v_smooth: f64,
+    /// θ̇ low-passed with `rate_tau_s` [rad/s] (for derivative feedforwards only).
+    pub w_smooth: f64,
 }
 
 /// Estimator state.
@@ -86,6 +102,7 @@ pub struct EstState {
 pub struct Estimator {
     init_pose: bool,
     enc_seen: bool,
+    rates_seen: bool,
     st: EstState,
 }
 
@@ -109,9 +126,11 @@ impl Estimator {
     /// All state finite.
     pub fn is_finite(&self) -> bool {
         let s = &self.st;
-        [s.x, s.y, s.theta, s.v, s.w, s.omega.x, s.omega.y, s.v_lat]
-            .iter()
-            .all(|v| v.is_finite())
+        [
+            s.x, s.y, s.theta, s.v, s.w, s.omega.x, s.omega.y, s.v_lat, s.v_smooth, s.w_smooth,
+        ]
+        .iter()
+        .all(|v| v.is_finite())
     }
 
     /// Fold in one sample taken `dt` [s] after the previous one. `r` is the wheel radius [m]
@@ -138,14 +157,23 @@ impl Estimator {
         }
         if ok(v, sensor_valid::GROUND_SPEED, &[m.v]) {
             let a = if cfg.enabled && self.init_pose && cfg.k_v > 0.0 {
-                (cfg.k_v * dt).min(1.0)
+                step_gain(cfg.k_v, dt)
             } else {
                 1.0
             };
-            self.st.v += a * (m.v - self.st.v);
+            self.st.v += a * (m.v - cfg.ground_speed_bias - self.st.v);
         } else if enc_fresh {
             let d = self.st.omega - prev.omega;
             self.st.v += 0.5 * r * (ratio.x * d.x + ratio.y * d.y);
+        }
+        if self.rates_seen {
+            let a = crate::discrete::lowpass_gain(cfg.rate_tau_s, dt);
+            self.st.v_smooth += a * (self.st.v - self.st.v_smooth);
+            self.st.w_smooth += a * (self.st.w - self.st.w_smooth);
+        } else {
+            self.st.v_smooth = self.st.v;
+            self.st.w_smooth = self.st.w;
+            self.rates_seen = true;
         }
         let pos_ok = ok(v, sensor_valid::POSITION, &[m.x, m.y]);
         let head_ok = ok(v, sensor_valid::HEADING, &[m.theta]);
@@ -168,7 +196,7 @@ impl Estimator {
         let x_pred = prev.x + 0.5 * dt * (prev.v * c0 + self.st.v * c1 - vl * (s0 + s1));
         let y_pred = prev.y + 0.5 * dt * (prev.v * s0 + self.st.v * s1 + vl * (c0 + c1));
         let (kt, kp) = if cfg.enabled {
-            ((cfg.k_theta * dt).min(1.0), (cfg.k_pos * dt).min(1.0))
+            (step_gain(cfg.k_theta, dt), step_gain(cfg.k_pos, dt))
         } else {
             (1.0, 1.0)
         };

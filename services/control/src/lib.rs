@@ -11,12 +11,14 @@
 pub mod asmc;
 pub mod config;
 pub mod controller;
+pub mod discrete;
 pub mod estimator;
 pub mod flags;
 pub mod fwnn;
 pub mod kinematic;
 pub mod observer;
 pub mod robust;
+pub mod sample_clock;
 pub mod time_scale;
 pub mod traction;
 

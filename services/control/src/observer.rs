@@ -21,7 +21,17 @@
 //! layer scales with it, Δ_j = π L_j/(2 k_layer), so that the in-layer linear gain
 //! L_j π/(2Δ_j) = k_layer [1/s] is the same at every speed (a fixed Δ would make the discrete
 //! observer unstable at high speed and sluggish at low speed).
+//!
+//! Discrete time (not in the paper): inside the layer the observer is the first-order loop
+//! ṡ = −(k_layer + L) s + (the heading rate it has not explained), integrated over the measured
+//! interval dt. Forward Euler makes that loop oscillate for (k_layer + L)·dt > 1 and diverge
+//! above 2 — at 200 Hz with the 1 kHz gains. Both linear gains are therefore scheduled from dt
+//! by the exact discretisation (`crate::discrete`): K_d = (1 − e^{−K dt})/dt with
+//! K = k_layer + L, each gain scaled by K_d/K (and Δ with it), so that the step gain K_d·dt
+//! stays below 1 at every rate and a lost sample (one interval of 2 dt) is the same step as two
+//! of dt. At 1 kHz K_d = 0.82 K; at 100 Hz K_d = 98 s⁻¹.
 
+use crate::discrete::effective_rate;
 use nalgebra::Vector2;
 use serde::{Deserialize, Serialize};
 use std::f64::consts::FRAC_PI_2;
@@ -56,7 +66,8 @@ pub struct ObserverConfig {
     pub l0: f64,
     /// Margin κ [1] on the sliding condition L_j > (2r/l)|η_j|.
     pub kappa: f64,
-    /// In-layer linear gain k_layer = L_j π/(2Δ_j) [1/s]; k_layer·dt must stay well below 2.
+    /// In-layer linear gain k_layer = L_j π/(2Δ_j) [1/s] of the continuous observer (scheduled
+    /// down with the interval, see the module doc).
     pub k_layer: f64,
     /// Time constant of the low-passed |ω_j| used for the schedule [s].
     pub omega_tau_s: f64,
@@ -162,23 +173,37 @@ impl SlipObserver {
             .all(|v| v.is_finite())
     }
 
-    fn gains(cfg: &ObserverConfig, p: &RobotParams, omega_bar: f64) -> (f64, f64) {
+    /// The linear gains (k_layer, L) [1/s] used over an interval dt [s]: both scaled by
+    /// K_d/K, K = k_layer + L, K_d its exact discretisation.
+    pub fn scheduled_gains(cfg: &ObserverConfig, dt: f64) -> (f64, f64) {
+        let k = cfg.k_layer + cfg.l_lin;
+        let rho = if k > 0.0 {
+            effective_rate(k, dt) / k
+        } else {
+            1.0
+        };
+        (cfg.k_layer * rho, cfg.l_lin * rho)
+    }
+
+    /// Switching gain L_j [rad/s] and layer Δ_j [rad] at the bound ω̄_j with the scheduled
+    /// in-layer gain `k_layer` [1/s].
+    fn gains(cfg: &ObserverConfig, p: &RobotParams, omega_bar: f64, k_layer: f64) -> (f64, f64) {
         let l = p.track();
         let big_l = cfg.l0 + cfg.kappa * (2.0 * p.r / l) * omega_bar;
-        let delta = std::f64::consts::PI * big_l / (2.0 * cfg.k_layer.max(1e-9));
+        let delta = std::f64::consts::PI * big_l / (2.0 * k_layer.max(1e-9));
         (big_l, delta)
     }
 
-    fn injection(cfg: &ObserverConfig, big_l: f64, delta: f64, s: f64) -> f64 {
-        big_l * sine_sat(s, delta) + cfg.l_lin * s
+    fn injection(l_lin: f64, big_l: f64, delta: f64, s: f64) -> f64 {
+        big_l * sine_sat(s, delta) + l_lin * s
     }
 
     /// s such that the injection equals `nu` (monotone; bisection), for a bump-free start.
-    fn inverse_injection(cfg: &ObserverConfig, big_l: f64, delta: f64, nu: f64) -> f64 {
+    fn inverse_injection(l_lin: f64, big_l: f64, delta: f64, nu: f64) -> f64 {
         let (mut lo, mut hi) = (-1.0e3, 1.0e3);
         for _ in 0..80 {
             let mid = 0.5 * (lo + hi);
-            if Self::injection(cfg, big_l, delta, mid) < nu {
+            if Self::injection(l_lin, big_l, delta, mid) < nu {
                 lo = mid;
             } else {
                 hi = mid;
@@ -205,6 +230,7 @@ impl SlipObserver {
         // |η_k| ≤ (|v| + b|θ̇|)/r whatever the slip.
         let ground_bound = (v.abs() + p.b * w.abs()) / p.r;
         let bound = |k: usize| omega[k].abs().max(ground_bound);
+        let (k_layer, l_lin) = Self::scheduled_gains(cfg, dt);
         if !self.init {
             // Start on the sliding surface assuming no slip: ν₁ = −(2r/l)ω_l, ν₂ = (2r/l)ω_r;
             // with a prior î, on the one it implies: ĝ = η(ω, î) instead of ω.
@@ -218,9 +244,9 @@ impl SlipObserver {
                 None => omega,
             };
             for j in 0..2 {
-                let (big_l, delta) = Self::gains(cfg, p, self.omega_bar[j]);
+                let (big_l, delta) = Self::gains(cfg, p, self.omega_bar[j], k_layer);
                 let nu = if j == 0 { -g0[0] / g } else { g0[1] / g };
-                let s = Self::inverse_injection(cfg, big_l, delta, nu);
+                let s = Self::inverse_injection(l_lin, big_l, delta, nu);
                 self.theta_hat[j] = theta - s;
             }
             self.i_hat = prior.unwrap_or_else(Vector2::zeros);
@@ -229,20 +255,20 @@ impl SlipObserver {
         }
         for j in 0..2 {
             if let Some(eta) = self.reseed[j].take() {
-                let (big_l, delta) = Self::gains(cfg, p, self.omega_bar[j]);
+                let (big_l, delta) = Self::gains(cfg, p, self.omega_bar[j], k_layer);
                 let nu = if j == 0 { -eta / g } else { eta / g };
-                self.theta_hat[j] = theta - Self::inverse_injection(cfg, big_l, delta, nu);
+                self.theta_hat[j] = theta - Self::inverse_injection(l_lin, big_l, delta, nu);
             }
         }
-        let alpha = (dt / cfg.omega_tau_s.max(dt)).min(1.0);
+        let alpha = crate::discrete::lowpass_gain(cfg.omega_tau_s, dt);
         let mut out = ObserverOutput::default();
         let mut nu = Vector2::zeros();
         for j in 0..2 {
             self.omega_bar[j] += alpha * (bound(j) - self.omega_bar[j]);
-            let (big_l, delta) = Self::gains(cfg, p, self.omega_bar[j]);
+            let (big_l, delta) = Self::gains(cfg, p, self.omega_bar[j], k_layer);
             let s = wmr_model::wrap_angle(theta - self.theta_hat[j]);
             out.s[j] = s;
-            nu[j] = Self::injection(cfg, big_l, delta, s);
+            nu[j] = Self::injection(l_lin, big_l, delta, s);
         }
         let g_hat = Vector2::new(-g * nu[0], g * nu[1]);
         self.theta_hat[0] += dt * (2.0 * v / l + nu[0]);
@@ -259,11 +285,7 @@ impl SlipObserver {
             }
         }
         out.i_hat = self.i_hat;
-        let beta = if cfg.report_tau_s > 0.0 {
-            (dt / cfg.report_tau_s).min(1.0)
-        } else {
-            1.0
-        };
+        let beta = crate::discrete::lowpass_gain(cfg.report_tau_s, dt);
         self.i_report += (self.i_hat - self.i_report) * beta;
         out.i_report = self.i_report;
         out.eta_hat = g_hat;

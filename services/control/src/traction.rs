@@ -16,7 +16,9 @@
 //! observer on the wheel's own dynamics, T̂ = lowpass(τ_applied − I_w ω̇, `dob_tau_s`): the
 //! torque the floor takes, so that the limited wheel keeps delivering what the floor can give
 //! instead of being cut to zero. T_w = `wheel_tau_s` sets the wheel-speed loop's bandwidth;
-//! its discrete gain T_s/T_w must stay below 1 (checked in the configuration).
+//! over a sample interval dt it acts with the exact discretisation of that first-order loop
+//! (step gain 1 − e^{−dt/T_w} < 1, `crate::discrete`), so it is stable at any rate, and the
+//! disturbance observer's low-pass likewise.
 
 use nalgebra::Vector2;
 use serde::{Deserialize, Serialize};
@@ -114,7 +116,7 @@ impl TractionControl {
     ) -> TractionOutput {
         if let Some((omega0, cmd0)) = self.last {
             let tau0 = measured.unwrap_or(cmd0);
-            let a = (dt / cfg.dob_tau_s.max(dt)).min(1.0);
+            let a = crate::discrete::lowpass_gain(cfg.dob_tau_s, dt);
             for k in 0..2 {
                 let t_meas = tau0[k] - i_w * (omega[k] - omega0[k]) / dt;
                 self.t_hat[k] += a * (t_meas - self.t_hat[k]);
@@ -128,7 +130,8 @@ impl TractionControl {
         if !cfg.enabled {
             return out;
         }
-        let k_w = i_w / cfg.wheel_tau_s;
+        // τ − T̂ = k_w (ω* − ω) moves ω by k_w·dt/I_w of the gap in one step: the exact step.
+        let k_w = i_w * crate::discrete::effective_rate(1.0 / cfg.wheel_tau_s, dt);
         for k in 0..2 {
             let (lo, hi) = omega_window(eta[k], cfg.peak_slip, cfg.omega_margin);
             if omega[k] > hi {

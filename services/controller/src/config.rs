@@ -89,17 +89,50 @@ pub enum ConfigError {
 }
 
 impl ServiceConfig {
-    /// Reads and checks a configuration file.
+    /// Reads and checks a configuration file. Besides the values' ranges, the file must give
+    /// the base's actuator torque limit (`controller.torque_limit`: there is no default a
+    /// robot could be driven with by accident) and must not give `controller.dt` (the
+    /// controller's nominal period is `service.control_period_s`).
     pub fn load(path: &Path) -> Result<Self, ConfigError> {
         let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
             path: path.to_path_buf(),
             source,
         })?;
-        let config: ServiceConfig = toml::from_str(&text).map_err(|e| ConfigError::Parse {
-            path: path.to_path_buf(),
-            message: e.to_string(),
-        })?;
+        Self::from_toml_str(&text).map_err(|e| match e {
+            ConfigError::Parse { message, .. } => ConfigError::Parse {
+                path: path.to_path_buf(),
+                message,
+            },
+            ConfigError::Invalid(m) => ConfigError::Invalid(format!("{}: {m}", path.display())),
+            other => other,
+        })
+    }
+
+    /// Parses and checks a configuration file's text (see [`ServiceConfig::load`]).
+    pub fn from_toml_str(text: &str) -> Result<Self, ConfigError> {
+        let parse = |message: String| ConfigError::Parse {
+            path: PathBuf::new(),
+            message,
+        };
+        let table: toml::Table = toml::from_str(text).map_err(|e| parse(e.to_string()))?;
+        let controller = table.get("controller").and_then(|v| v.as_table());
+        if let Some(c) = controller {
+            wmr_control::config::reject_period_key(c, "service.control_period_s")
+                .map_err(|e| ConfigError::Invalid(e.to_string()))?;
+        }
+        let has_limit = controller.is_some_and(|c| c.contains_key("torque_limit"));
+        let mut config: ServiceConfig = toml::Value::Table(table)
+            .try_into()
+            .map_err(|e: toml::de::Error| parse(e.to_string()))?;
+        config.controller.dt = config.service.control_period_s;
         config.validate()?;
+        if !has_limit {
+            return Err(ConfigError::Invalid(
+                "controller.torque_limit is missing: set the base's actuator torque limit per \
+                 wheel [N·m] in [controller] (the service does not start without it)"
+                    .into(),
+            ));
+        }
         Ok(config)
     }
 
@@ -140,6 +173,12 @@ impl ServiceConfig {
             return Err(ConfigError::Invalid(
                 "service.watchdog_periods and service.status_every must be >= 1".into(),
             ));
+        }
+        if self.controller.dt != s.control_period_s {
+            return Err(ConfigError::Invalid(format!(
+                "controller period {} s differs from service.control_period_s = {} s",
+                self.controller.dt, s.control_period_s
+            )));
         }
         self.controller
             .validate()

@@ -22,9 +22,10 @@ use wmr_link::{open_session, Role, ZenohArgs};
     about = "wmr-slip controller service"
 )]
 struct Args {
-    /// Service configuration (TOML). Without it the built-in defaults are used.
+    /// Service configuration (TOML; required: it must give the base's torque limit,
+    /// `controller.torque_limit`). `services/controller/config/default.toml` documents every key.
     #[arg(long, value_name = "FILE")]
-    config: Option<PathBuf>,
+    config: PathBuf,
     /// Robot id to serve (repeatable); replaces `service.robots`.
     #[arg(long = "robot", value_name = "ID")]
     robots: Vec<String>,
@@ -39,10 +40,7 @@ struct Args {
 }
 
 fn load(args: &Args) -> Result<ServiceConfig, String> {
-    let mut config = match &args.config {
-        Some(path) => ServiceConfig::load(path).map_err(|e| e.to_string())?,
-        None => ServiceConfig::default(),
-    };
+    let mut config = ServiceConfig::load(&args.config).map_err(|e| e.to_string())?;
     if !args.robots.is_empty() {
         config.service.robots = args.robots.clone();
     }

@@ -67,7 +67,7 @@ def _controller_config(scenario: Path, kind: str, out: Path) -> Path:
     doc = tomllib.loads(scenario.read_text())
     dt = doc["plant"]["dt_s"]
     out.write_text(f'[service]\nrobots = ["{ROBOT}"]\ncontrol_period_s = {dt!r}\n\n'
-                   f'[controller]\nkind = "{kind}"\ndt = {dt!r}\n'
+                   f'[controller]\nkind = "{kind}"\n'
                    f'torque_limit = {float(doc["controller"]["torque_limit"])!r}\n')
     return out
 
