@@ -58,7 +58,7 @@ fn closed_loop_is_deterministic_and_matches_a_manual_loop() {
     assert_eq!(a.max_abs, a2.max_abs);
     // The loop as three systems driven by hand, as the processes drive them.
     let mut sim = Simulation::new(&s.plant).unwrap();
-    let planner = Planner::new(s.planner);
+    let planner = Planner::new(s.planner.clone());
     let mut c = Controller::new(&s.controller_config(ControllerKind::FwnnSmo)).unwrap();
     let mut torques = Vec::new();
     while !sim.is_done() {

@@ -32,7 +32,7 @@ fn line(v0: f64, v1: f64, accel: f64) -> Scenario {
 /// the speed change.
 fn observe(s: &Scenario) -> (f64, f64, f64) {
     let mut sim = Simulation::new(&s.plant).unwrap();
-    let planner = Planner::new(s.planner);
+    let planner = Planner::new(s.planner.clone());
     let mut c = Controller::new(&s.controller_config(ControllerKind::FwnnSmo)).unwrap();
     let (mut sq, mut sum_i, mut sum_ih, mut n) = (0.0, 0.0, 0.0, 0usize);
     while !sim.is_done() {

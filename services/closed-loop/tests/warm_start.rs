@@ -65,7 +65,7 @@ fn restart_with(
 ) -> (f64, f64) {
     let cfg = sc.controller_config(kind);
     let mut sim = Simulation::new(&sc.plant).unwrap();
-    let planner = Planner::new(sc.planner);
+    let planner = Planner::new(sc.planner.clone());
     let mut ctrl = Controller::new(&cfg).unwrap();
     let mut ckpt = None;
     while sim.step_index() < KILL_AT {
@@ -194,7 +194,7 @@ fn the_integral_prior_is_used_only_from_a_checkpoint_younger_than_one_over_lambd
 fn checkpoint_json_round_trips_and_the_fwnn_only_format_still_loads() {
     let sc = scenario("paper-circle-slip");
     let cfg = sc.controller_config(ControllerKind::FwnnSmo);
-    let planner = Planner::new(sc.planner);
+    let planner = Planner::new(sc.planner.clone());
     let mut sim = Simulation::new(&sc.plant).unwrap();
     let mut c = Controller::new(&cfg).unwrap();
     for _ in 0..7_000 {

@@ -1,7 +1,8 @@
 //! The planner system: a reference trajectory as a function of the robot's clock, and the
 //! rule for publishing it ahead of that clock.
 //!
-//! - [`path`]: the paths (arc, figure eight) with their speeds and accelerations;
+//! - [`path`]: the paths (arc, line, figure eight, lemniscate, waypoint spline) with their speeds
+//!   and accelerations (`docs/paths.md`);
 //! - [`planner`]: [`PlannerSpec`] (the `[planner]` table of a scenario) and [`Planner`], which
 //!   turns robot time into [`wmr_model::Reference`]s on a fixed grid, published a horizon
 //!   ahead so that the controller always holds the reference of the sample it steps;

@@ -46,8 +46,8 @@ pub enum Start {
     FirstSample,
 }
 
-/// The `[planner]` table of a scenario.
-#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq)]
+/// The `[planner]` table of a scenario (not `Copy`: its path may own a waypoint table).
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
 #[serde(default, deny_unknown_fields)]
 pub struct PlannerSpec {
     /// The path.
@@ -112,8 +112,8 @@ impl PlannerSpec {
     /// Check every value.
     pub fn validate(&self) -> Result<(), SpecError> {
         let bad = |m: &str| Err(SpecError::Invalid(m.to_string()));
-        if !self.path.is_valid() {
-            return bad("path parameters must be finite (figure eight: amplitude, omega > 0)");
+        if let Err(e) = self.path.validate() {
+            return Err(SpecError::Invalid(format!("path: {e}")));
         }
         if !(self.period_s.is_finite() && self.period_s >= 1e-5 && self.period_s <= 1.0) {
             return bad("period_s must be in [1e-5, 1] s");
@@ -146,7 +146,6 @@ impl Planner {
     /// A planner for a validated spec.
     pub fn new(spec: PlannerSpec) -> Self {
         Planner {
-            spec,
             period_ns: spec.period_ns(),
             horizon_ns: (spec.horizon_s * 1e9).round() as u64,
             origin_ns: match spec.start {
@@ -154,6 +153,7 @@ impl Planner {
                 Start::FirstSample => None,
             },
             next_k: 0,
+            spec,
         }
     }
 
