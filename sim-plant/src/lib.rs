@@ -13,15 +13,22 @@
 //! - [`floor`]: μ everywhere and rectangular patches, `[plant.floor]`;
 //! - [`payload`]: mass added at a time, `[plant.payload]` (both models);
 //! - [`sensors`]: encoders, IMU yaw rate, pose, ground speed with rate/noise/bias, seeded;
+//! - [`actuator`]: torque limit and the torque report, `[plant.actuator]`;
+//! - [`link`]: loss bursts, timestamp jitter and latency of the samples, `[plant.link]`;
+//! - [`wheels`]: the wheels' true rolling radii, `[plant.wheels]`;
 //! - [`spec`]: the `[plant]` table of a scenario (robot, initial state, slip schedule or
-//!   floor and tyre, payload, disturbance, sensors, actuator limits, period, duration);
-//! - [`sim`]: [`Simulation`] (`sample` → measurement + truth, `apply` torque);
+//!   floor and tyre, payload, disturbance, sensors, actuator, link, wheels, period,
+//!   duration);
+//! - [`sim`]: [`Simulation`] (`sample` → measurement, what reaches the controller, truth;
+//!   `apply` torque);
 //! - [`trace`]: the plant's record of a run (CSV).
 
 // Units are written in brackets in doc comments ([m], [rad/s]); they are not intra-doc links.
 #![allow(rustdoc::broken_intra_doc_links)]
 
+pub mod actuator;
 pub mod floor;
+pub mod link;
 pub mod payload;
 pub mod plant;
 pub mod sensors;
@@ -30,6 +37,7 @@ pub mod spec;
 pub mod trace;
 pub mod traction;
 pub mod tyre;
+pub mod wheels;
 
 pub use sim::{PlantStep, Simulation, Truth};
 pub use spec::{PlantSpec, SpecError};

@@ -8,8 +8,19 @@
 //! It runs one of two models: the scheduled-slip wheel-space model ([`crate::plant`]) or, with
 //! a floor, the traction model ([`crate::traction`]). Either way the sensors see the encoder
 //! wheel speeds ω, the IMU yaw rate, the axle midpoint's pose and its forward ground speed,
-//! and [`Simulation::state`] is [x, y, θ, η_l, η_r] (η_k = v_k/r, ground-referred).
+//! and [`Simulation::state`] is [x, y, θ, η_l, η_r] (η_k = v_k/r, ground-referred, nominal r).
+//!
+//! Per period k, [`Simulation::sample`] builds the base's fresh measurement (sensors; the
+//! torque report of [`crate::actuator`]; the timestamp, jittered by [`crate::link`]) and hands
+//! it to the link, which decides what reaches the controller this period:
+//! [`PlantStep::sent`] (the measurement of period k − latency_periods, `None` when lost or
+//! not yet due). Without link faults `sent` is `Some(measurement)`. Whatever arrives, the
+//! plant integrates the period with the torque it is given in [`Simulation::apply`] (a
+//! caller with nothing to answer holds the last one). The wheels' true radii
+//! ([`crate::wheels`]) enter both models; the true slip stays relative to them.
 
+use crate::actuator::TorqueReport;
+use crate::link::Link;
 use crate::plant::{Plant, State};
 use crate::sensors::{Sensors, TrueSignals};
 use crate::spec::{PlantSpec, SpecError};
@@ -28,7 +39,8 @@ pub struct Truth {
     pub v: f64,
     /// True yaw rate [rad/s].
     pub w: f64,
-    /// True slip ratios [i_l, i_r] [1]: the schedule's, or in the traction model
+    /// True slip ratios [i_l, i_r] [1], relative to the wheels' true radii r·radius_scale
+    /// (a pure radius error is zero slip): the schedule's, or in the traction model
     /// `wmr_model::slip_ratio` (both signs, in [−1, 1]; (r ω − v)/max(|r ω|, |v|) forwards).
     pub slip: [f64; 2],
     /// Disturbance torque τ_d [N·m].
@@ -44,10 +56,17 @@ pub struct Truth {
 /// One period's outputs.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct PlantStep {
-    /// Period index k (the sensor sample's sequence number).
+    /// Period index k (the fresh measurement's sequence number).
     pub k: u64,
-    /// What the base measures.
+    /// What the base measures this period (fresh; its `t_ns` carries the link's stamp error).
     pub measurement: Measurement,
+    /// What reaches the controller this period: `None` when the sample is lost (or, under
+    /// latency N, in the first N periods); the measurement of period k − N under latency;
+    /// `Some(measurement)` with no link faults.
+    pub sent: Option<Measurement>,
+    /// Period index (the sensor sample's sequence number) of the measurement in `sent`:
+    /// k − latency_periods (saturating at 0; k without latency).
+    pub sent_k: u64,
     /// What is true.
     pub truth: Truth,
 }
@@ -82,6 +101,8 @@ pub struct Simulation {
     model: Model,
     payload_on: bool,
     sensors: Sensors,
+    torque_report: TorqueReport,
+    link: Link,
     k: u64,
     total: u64,
     dt_ns: u64,
@@ -108,7 +129,8 @@ impl Simulation {
                 }
             }
             Some(floor) => {
-                let model = Traction::new(spec.robot, spec.tyre_params(), floor.clone());
+                let model = Traction::new(spec.robot, spec.tyre_params(), floor.clone())
+                    .with_radius_scale(spec.wheels.radius_scale);
                 let state = model.rolling(i.x, i.y, i.theta, i.v, i.w);
                 Model::Traction {
                     model: Box::new(model),
@@ -121,6 +143,8 @@ impl Simulation {
             model,
             payload_on: false,
             sensors: Sensors::new(set, spec.dt_s, spec.seed),
+            torque_report: TorqueReport::new(spec.actuator, spec.seed),
+            link: Link::new(spec.link, spec.seed),
             k: 0,
             total,
             dt_ns: spec.dt_ns(),
@@ -199,7 +223,7 @@ impl Simulation {
                 let (v, w) = plant.p.body_speeds(&nalgebra::Vector2::new(s[3], s[4]));
                 Now {
                     state: *s,
-                    omega: [s[3] / (1.0 - slip[0]), s[4] / (1.0 - slip[1])],
+                    omega: self.spec.wheels.encoder([s[3], s[4]], slip),
                     slip,
                     v,
                     w,
@@ -223,7 +247,8 @@ impl Simulation {
         }
     }
 
-    /// Outputs of the current period. Calling it again before `apply` returns the same values.
+    /// Outputs of the current period (module doc). Calling it again before `apply` returns
+    /// the same values (the link and the noise advance once per period).
     pub fn sample(&mut self) -> PlantStep {
         if let Some(p) = self.pending {
             return p;
@@ -239,9 +264,16 @@ impl Simulation {
             theta: s[2],
             v: n.v,
         };
+        let mut measurement = self.sensors.measure(self.k, t_ns, &tr);
+        self.torque_report.fill(self.last_tau, &mut measurement);
+        measurement.t_ns = self.link.stamp(t_ns);
         let step = PlantStep {
             k: self.k,
-            measurement: self.sensors.measure(self.k, t_ns, &tr),
+            measurement,
+            sent: self.link.deliver(measurement),
+            sent_k: self
+                .k
+                .saturating_sub(u64::from(self.spec.link.latency_periods)),
             truth: Truth {
                 t_ns,
                 pose: [s[0], s[1], s[2]],
@@ -306,13 +338,18 @@ impl Simulation {
             }
         }
         let dist = self.spec.disturbance;
+        let wheels = self.spec.wheels;
         let ok = match &mut self.model {
             Model::Scheduled { plant, state } => {
                 let n = self.spec.plant_substeps.max(1);
                 let h = self.spec.dt_s / n as f64;
+                // The η dynamics see the wheel torques over the radius scale (crate::wheels).
+                let tau_eta = wheels.on_eta(tau);
                 let mut st = *state;
                 for j in 0..n {
-                    st = plant.rk4(&st, t + j as f64 * h, h, tau, |tt| dist.at(tt));
+                    st = plant.rk4(&st, t + j as f64 * h, h, tau_eta, |tt| {
+                        wheels.on_eta(dist.at(tt))
+                    });
                 }
                 *state = st;
                 st.iter().all(|v| v.is_finite()) && st[3].abs() <= 1e4 && st[4].abs() <= 1e4

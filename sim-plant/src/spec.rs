@@ -1,14 +1,22 @@
 //! What the simulated plant is: the `[plant]` table of a scenario file (robot, initial state,
-//! slip schedule, disturbance, sensors, actuator limits, duration and period).
+//! slip schedule, disturbance, sensors, actuator limits and torque report, the link to the
+//! controller, the wheels' true radii, duration and period).
+//!
+//! The fault tables (`[plant.link]`, `[plant.wheels]`, `actuator.report_torque`, a sinusoid
+//! on a slip segment) default to "no fault": a scenario without them runs exactly as before
+//! (`docs/sim-faults.md`).
 //!
 //! A scenario file (`sim-plant/scenarios/*.toml`) describes a whole diagram: `[plant]` here,
 //! `[planner]` for `wmr-planner` and `[controller]` overrides for the controller service; each
 //! system reads only its own table (the closed-loop crate `wmr-loop` reads all three).
 
+pub use crate::actuator::Actuator;
 use crate::floor::Floor;
+use crate::link::LinkSpec;
 use crate::payload::Payload;
 use crate::sensors::SensorSpec;
 use crate::tyre::TyreParams;
+use crate::wheels::WheelSpec;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 use wmr_model::RobotParams;
@@ -49,7 +57,8 @@ pub struct InitialState {
 }
 
 /// One slip segment on one wheel: `value` on from_s ≤ t < to_s, or a linear ramp from `value`
-/// to `to_value` over the segment. Overlapping segments add.
+/// to `to_value` over the segment, plus an optional sinusoid A·sin(2π(t − from_s)/T).
+/// Overlapping segments add; the sum is clamped to [0, 0.95].
 #[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct SlipSegment {
@@ -62,6 +71,58 @@ pub struct SlipSegment {
     /// Slip ratio at the end, for a ramp [1].
     #[serde(default)]
     pub to_value: Option<f64>,
+    /// Amplitude A of a sinusoid added on the segment [1] (needs `sine_period_s`).
+    #[serde(default)]
+    pub sine_amplitude: Option<f64>,
+    /// Period T of that sinusoid [s] (needs `sine_amplitude`).
+    #[serde(default)]
+    pub sine_period_s: Option<f64>,
+}
+
+impl SlipSegment {
+    /// This segment's slip at t [s] (0 outside from_s ≤ t < to_s), before the clamp [1].
+    pub fn at(&self, t: f64) -> f64 {
+        if !(t >= self.from_s && t < self.to_s) {
+            return 0.0;
+        }
+        let base = match self.to_value {
+            Some(e) => {
+                self.value + (e - self.value) * (t - self.from_s) / (self.to_s - self.from_s)
+            }
+            None => self.value,
+        };
+        match (self.sine_amplitude, self.sine_period_s) {
+            (Some(a), Some(p)) => base + a * (std::f64::consts::TAU * (t - self.from_s) / p).sin(),
+            _ => base,
+        }
+    }
+
+    /// Check the values: from_s < to_s, value and to_value in [0, 0.95), and either no
+    /// sinusoid or both |A| ≤ 0.95 and T > 0.
+    pub fn validate(&self) -> Result<(), String> {
+        let vals_ok = (0.0..0.95).contains(&self.value)
+            && self.to_value.is_none_or(|v| (0.0..0.95).contains(&v));
+        if !(self.from_s.is_finite() && self.to_s > self.from_s && vals_ok) {
+            return Err("slip segments need from_s < to_s and 0 ≤ value < 0.95".into());
+        }
+        match (self.sine_amplitude, self.sine_period_s) {
+            (None, None) => Ok(()),
+            (Some(a), Some(p)) => {
+                if !(a.is_finite() && a.abs() <= 0.95) {
+                    return Err(format!(
+                        "slip segment sine_amplitude must be finite with |A| ≤ 0.95, got {a}"
+                    ));
+                }
+                if !(p.is_finite() && p > 0.0) {
+                    return Err(format!("slip segment sine_period_s must be > 0 s, got {p}"));
+                }
+                Ok(())
+            }
+            _ => {
+                Err("slip segment: sine_amplitude and sine_period_s must be given together".into())
+            }
+        }
+    }
 }
 
 /// Per-wheel slip schedules.
@@ -79,19 +140,18 @@ impl SlipSchedule {
         let mut i = 0.0;
         for s in segs {
             if t >= s.from_s && t < s.to_s {
-                i += match s.to_value {
-                    Some(e) => s.value + (e - s.value) * (t - s.from_s) / (s.to_s - s.from_s),
-                    None => s.value,
-                };
+                i += s.at(t);
             }
         }
         i.clamp(0.0, 0.95)
     }
-    /// [i_l, i_r] at t [s].
+    /// [i_l, i_r] at t [s]: the sum of the segments covering t, clamped to [0, 0.95] (a scan
+    /// of every segment; schedules are short).
     pub fn at(&self, t: f64) -> [f64; 2] {
         [Self::wheel(&self.left, t), Self::wheel(&self.right, t)]
     }
-    /// Times [s] where either wheel's slip changes (segment boundaries), sorted.
+    /// Times [s] where either wheel's slip steps (segment boundaries), sorted. A sinusoid or
+    /// a ramp changes it continuously and adds no time here.
     pub fn change_times(&self) -> Vec<f64> {
         let mut v: Vec<f64> = self
             .left
@@ -142,14 +202,6 @@ impl Disturbance {
     }
 }
 
-/// Actuator limits of the plant.
-#[derive(Serialize, Deserialize, Clone, Copy, Debug, Default, PartialEq)]
-#[serde(default, deny_unknown_fields)]
-pub struct Actuator {
-    /// Per-wheel torque saturation |τ| ≤ torque_limit [N·m]; none if absent.
-    pub torque_limit: Option<f64>,
-}
-
 /// The simulated plant of one run.
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
 #[serde(default, deny_unknown_fields)]
@@ -161,7 +213,8 @@ pub struct PlantSpec {
     /// Integration steps per period: RK4 steps of the scheduled model; the traction model
     /// takes at least `traction::MIN_SUBSTEPS` (4) ROS2 steps.
     pub plant_substeps: u32,
-    /// RNG seed of the sensor noise.
+    /// RNG seed of the sensor noise (stream 0), the link (streams 1, 2) and the torque
+    /// report (stream 3).
     pub seed: u64,
     /// Plant robot parameters (the paper's robot by default).
     pub robot: RobotParams,
@@ -184,8 +237,12 @@ pub struct PlantSpec {
     pub disturbance: Disturbance,
     /// Sensors.
     pub sensors: SensorSpec,
-    /// Actuator limits.
+    /// Actuator limits and torque report.
     pub actuator: Actuator,
+    /// What the wire does to the sensor samples (default: nothing).
+    pub link: LinkSpec,
+    /// The wheels' true rolling radii (default: the nominal r).
+    pub wheels: WheelSpec,
 }
 
 impl Default for PlantSpec {
@@ -212,6 +269,8 @@ impl Default for PlantSpec {
             disturbance: Disturbance::default(),
             sensors: SensorSpec::default(),
             actuator: Actuator::default(),
+            link: LinkSpec::default(),
+            wheels: WheelSpec::default(),
         }
     }
 }
@@ -298,11 +357,7 @@ impl PlantSpec {
             return bad("robot parameters not physical");
         }
         for seg in self.slip.left.iter().chain(self.slip.right.iter()) {
-            let vals_ok = (0.0..0.95).contains(&seg.value)
-                && seg.to_value.is_none_or(|v| (0.0..0.95).contains(&v));
-            if !(seg.from_s.is_finite() && seg.to_s > seg.from_s && vals_ok) {
-                return bad("slip segments need from_s < to_s and 0 ≤ value < 0.95");
-            }
+            seg.validate().map_err(SpecError::Invalid)?;
         }
         self.sensors.validate().map_err(SpecError::Invalid)?;
         if self.tyre.is_some() && self.robot_file_tyre.is_some() {
@@ -331,11 +386,9 @@ impl PlantSpec {
         if let Some(p) = &self.payload {
             p.validate().map_err(SpecError::Invalid)?;
         }
-        if let Some(t) = self.actuator.torque_limit {
-            if !(t.is_finite() && t > 0.0) {
-                return bad("actuator.torque_limit must be > 0");
-            }
-        }
+        self.actuator.validate().map_err(SpecError::Invalid)?;
+        self.link.validate(self.dt_s).map_err(SpecError::Invalid)?;
+        self.wheels.validate().map_err(SpecError::Invalid)?;
         Ok(())
     }
 

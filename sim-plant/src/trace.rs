@@ -2,11 +2,12 @@
 //! as a CSV that round-trips exactly (f64 printed with `{}`).
 //!
 //! Columns: `step,t,t_ns,x,y,theta,eta_l,eta_r,omega_l,omega_r,i_l,i_r,tau_l,tau_r,v_lat,mu_l,mu_r`
-//! (the MuJoCo plant writes the same 17): η = ground-referred wheel speed (v_k/r), ω = encoder
-//! wheel speed, i = true slip, v_lat = lateral velocity of the axle midpoint (+ left), μ = the
-//! floor's friction under each wheel (0: not modelled). Files of the 14 columns before
-//! `v_lat` (older plants) are still read, with v_lat = μ = 0. The closed-loop crate evaluates
-//! a cross-process run from this file and the planner's path.
+//! (the MuJoCo plant writes the same 17): η = ground-referred wheel speed (v_k/r, nominal r),
+//! ω = encoder wheel speed, i = true slip (relative to the true radius, `[plant.wheels]`),
+//! v_lat = lateral velocity of the axle midpoint (+ left), μ = the floor's friction under each
+//! wheel (0: not modelled). Files of the 14 columns before `v_lat` (older plants) are still
+//! read, with v_lat = μ = 0. The closed-loop crate evaluates a cross-process run from this
+//! file and the planner's path.
 
 use crate::plant::State;
 use std::io::{BufRead, Write};

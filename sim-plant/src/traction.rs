@@ -16,7 +16,7 @@
 //! ẋ = u cos θ − v_y sin θ, ẏ = u sin θ + v_y cos θ, θ̇ = w. The caster is frictionless (no
 //! horizontal force); motor torques react on the chassis about the axle (no yaw moment).
 //!
-//! **Wheels**: I_w ω̇_k = τ_k − τ_d,k − r F_x,k − c_b ω_k (c_b: `bearing_damping`, 0 by
+//! **Wheels**: I_w ω̇_k = τ_k − τ_d,k − r_k F_x,k − c_b ω_k (c_b: `bearing_damping`, 0 by
 //! default), wheel centres at (0, ±b), ground velocity (u ∓ b w, v_y) (left +b). Tyre forces
 //! from [`crate::tyre`] with D = μ F_z, μ from the [`crate::floor`] map at the wheel centre.
 //!
@@ -24,8 +24,12 @@
 //! of the axle carries m g a/caster_x, each wheel F_z = m g (1 − a/caster_x)/2 (37.8 N for the
 //! paper's robot with caster_x 0.7 m, the MuJoCo plant's geometry).
 //!
-//! **Slip outputs**: v_k = u ∓ b w (wheel-centre ground speed along the heading), η_k = v_k/r,
-//! true slip i_k = [`slip_ratio`](ω_k, η_k): 1 − η/ω when |ω| ≥ |η| (traction), ω/η − 1
+//! **Rolling radius**: wheel k rolls on r_k = r s_k, s_k the `[plant.wheels]` radius scale
+//! (default 1; [`crate::wheels`]): r_k replaces r in the tyre slip and the wheel equation.
+//!
+//! **Slip outputs**: v_k = u ∓ b w (wheel-centre ground speed along the heading), η_k = v_k/r
+//! (nominal r), true slip i_k = [`slip_ratio`](ω_k, v_k/r_k) (relative to the true radius):
+//! 1 − η/ω when |ω| ≥ |η| (traction), ω/η − 1
 //! otherwise (a braking skid, −1 locked), 0 at standstill, clamped to [−1, 1]. Driving
 //! forwards it is (r ω − v)/max(|r ω|, |v|), the protocol's formula; it keeps its sign meaning
 //! when reversing (the MuJoCo plant's definition). v_lat = v_y.
@@ -111,6 +115,8 @@ pub struct Traction {
     pub body: Body,
     /// The floor map.
     pub floor: Floor,
+    /// Rolling radius of [left, right] over the nominal r [1] ([`crate::wheels`]).
+    pub radius_scale: [f64; 2],
 }
 
 impl Traction {
@@ -124,7 +130,22 @@ impl Traction {
             tyre: Tyre::new(&params),
             body,
             floor,
+            radius_scale: [1.0, 1.0],
         }
+    }
+
+    /// The same model with wheels rolling on r·s_k ([`crate::wheels`]).
+    pub fn with_radius_scale(mut self, scale: [f64; 2]) -> Self {
+        self.radius_scale = scale;
+        self
+    }
+
+    /// The true rolling radii [r_l, r_r] [m].
+    pub fn rolling_radii(&self) -> [f64; 2] {
+        [
+            self.p.r * self.radius_scale[0],
+            self.p.r * self.radius_scale[1],
+        ]
     }
 
     /// Change the robot's parameters (a payload), keeping tyre and floor.
@@ -133,10 +154,12 @@ impl Traction {
         self.body = Body::new(&p, self.params.caster_x);
     }
 
-    /// State rolling without slip at speed v [m/s] and yaw rate w [rad/s] from a pose.
+    /// State rolling without slip (on the true radii) at speed v [m/s] and yaw rate w
+    /// [rad/s] from a pose.
     pub fn rolling(&self, x: f64, y: f64, theta: f64, v: f64, w: f64) -> TractionState {
         let eta = self.p.wheel_speeds(v, w);
-        [x, y, theta, v, 0.0, w, eta.x, eta.y]
+        let s = self.radius_scale;
+        [x, y, theta, v, 0.0, w, eta.x / s[0], eta.y / s[1]]
     }
 
     /// World positions [[x, y]; 2] [m] of the wheel centres [left, right].
@@ -163,18 +186,20 @@ impl Traction {
         [s[3] - self.p.b * s[5], s[3] + self.p.b * s[5]]
     }
 
-    /// True slip ratios [i_l, i_r] [1] (module doc, [`slip_ratio`]), in [−1, 1].
+    /// True slip ratios [i_l, i_r] [1] relative to the true rolling radii (module doc,
+    /// [`slip_ratio`]), in [−1, 1].
     pub fn true_slip(&self, s: &TractionState) -> [f64; 2] {
         let v = self.ground_speeds(s);
-        let r = self.p.r;
-        [slip_ratio(s[6], v[0] / r), slip_ratio(s[7], v[1] / r)]
+        let r = self.rolling_radii();
+        [slip_ratio(s[6], v[0] / r[0]), slip_ratio(s[7], v[1] / r[1])]
     }
 
     /// The slips [[s_x, s_y]; 2] [1] the tyres see (module doc of [`crate::tyre`]).
     pub fn tyre_slips(&self, s: &TractionState) -> [[f64; 2]; 2] {
         let v = self.ground_speeds(s);
+        let r = self.rolling_radii();
         let f = |k: usize| {
-            let rw = self.p.r * s[6 + k];
+            let rw = r[k] * s[6 + k];
             let vref = rw.abs().max(v[k].abs()).max(self.params.speed_floor);
             [(rw - v[k]) / vref, -s[4] / vref]
         };
@@ -203,7 +228,11 @@ impl Traction {
         let gz = b * (f[1][0] - f[0][0]) - bd.ma * u * w;
         let v_dot = bd.det_inv * (bd.i_p * gy - bd.ma * gz);
         let w_dot = bd.det_inv * (bd.m * gz - bd.ma * gy);
-        let (r, iw, cb) = (self.p.r, self.p.i_w, self.params.bearing_damping);
+        let (r, iw, cb) = (
+            self.rolling_radii(),
+            self.p.i_w,
+            self.params.bearing_damping,
+        );
         [
             u * cs - v * sn,
             u * sn + v * cs,
@@ -211,8 +240,8 @@ impl Traction {
             gx / bd.m,
             v_dot,
             w_dot,
-            (tau[0] - r * f[0][0] - cb * wl) / iw,
-            (tau[1] - r * f[1][0] - cb * wr) / iw,
+            (tau[0] - r[0] * f[0][0] - cb * wl) / iw,
+            (tau[1] - r[1] * f[1][0] - cb * wr) / iw,
         ]
     }
 

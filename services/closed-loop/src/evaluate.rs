@@ -44,6 +44,12 @@ pub struct TorqueStats {
     pub peak: f64,
     /// RMS over both wheels of the per-step change of τ [N·m].
     pub chatter_rms: f64,
+    /// max |τ_k| in the first 50 ms [N·m] (a start-up spike; soft start).
+    #[serde(default)]
+    pub start_peak: f64,
+    /// max |τ_k| from 1 s on [N·m] (the run's peak once started).
+    #[serde(default)]
+    pub peak_after_1s: f64,
 }
 
 /// What matters on a floor that does not always grip (t ≥ eval_from_s unless said).
@@ -227,6 +233,15 @@ impl Evaluator {
         let mut peak = 0.0f64;
         let mut dsq = 0.0;
         let mut dn = 0usize;
+        let (mut start_peak, mut peak_after_1s) = (0.0f64, 0.0f64);
+        for r in &self.recs {
+            let m = r.row.tau[0].abs().max(r.row.tau[1].abs());
+            if t(r) < 0.05 - 1e-9 {
+                start_peak = start_peak.max(m);
+            } else if t(r) >= 1.0 - 1e-9 {
+                peak_after_1s = peak_after_1s.max(m);
+            }
+        }
         for w in self.recs.windows(2) {
             if t(&w[1]) >= 0.5 - 1e-9 {
                 for k in 0..2 {
@@ -291,6 +306,8 @@ impl Evaluator {
                 } else {
                     0.0
                 },
+                start_peak,
+                peak_after_1s,
             },
             saturated_steps,
             sensors: self.sensors.clone(),

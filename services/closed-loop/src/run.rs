@@ -1,6 +1,12 @@
 //! The diagram run in one process: plant → controller ← planner, period by period, judged by
 //! the evaluator. This is what `wmr-eval` runs and what a run across processes (lockstep) must
 //! reproduce bit for bit.
+//!
+//! The controller sees what the plant's link delivers (`PlantStep::sent`, `[plant.link]`):
+//! when a sample arrives it is stepped with it and the reference at the sample's own time
+//! stamp (as the controller service does); when none arrives (lost, or not yet due under
+//! latency) it is not called and the plant holds the last torque. The evaluator records every
+//! period against the reference of the period's true time, with the last slip estimate.
 
 use crate::evaluate::{EvalSummary, Evaluator};
 use crate::scenario::Scenario;
@@ -25,21 +31,27 @@ pub fn evaluator(s: &Scenario, kind: ControllerKind) -> Evaluator {
 pub fn run_closed_loop(s: &Scenario, kind: ControllerKind) -> (EvalSummary, Evaluator) {
     let start = std::time::Instant::now();
     let mut sim = Simulation::new(&s.plant).expect("plant was validated at load");
-    let planner = Planner::new(s.planner);
+    let planner = Planner::new(s.planner.clone());
     let mut ctrl = Controller::new(&s.controller_config(kind))
         .expect("controller config was validated at load");
     let mut eval = evaluator(s, kind);
+    let mut tau = [0.0; 2];
+    let mut i_hat = [0.0; 2];
     while !sim.is_done() && !eval.diverged() {
         let step = sim.sample();
-        let reference = planner.reference_at(step.truth.t_ns);
-        let out = ctrl.step(&step.measurement, &reference);
-        sim.apply(out.tau);
+        if let Some(m) = &step.sent {
+            let out = ctrl.step(m, &planner.reference_at(m.t_ns));
+            tau = out.tau;
+            i_hat = out.i_hat;
+        }
+        sim.apply(tau);
         let row = *sim
             .trace()
             .rows()
             .last()
             .expect("apply recorded the period");
-        eval.record(row, reference, kind.has_observer().then_some(out.i_hat));
+        let reference = planner.reference_at(step.truth.t_ns);
+        eval.record(row, reference, kind.has_observer().then_some(i_hat));
     }
     if sim.diverged() {
         eval.mark_plant_diverged();

@@ -33,6 +33,15 @@ fn every_scenario_loads() {
         "paper-circle-slip-lab",
         "unicycle-slip",
         "paper-origin-slip-limited",
+        "circle-slip-loss",
+        "circle-slip-500hz",
+        "circle-slip-200hz",
+        "circle-slip-100hz",
+        "circle-slip-radius-plus5",
+        "circle-slip-radius-minus5",
+        "lemniscate-slip-lab",
+        "lemniscate-heavy-lab",
+        "circle-slip-clip-untold",
     ] {
         assert!(names.iter().any(|m| m == n), "missing {n}");
     }

@@ -138,6 +138,8 @@ pub struct Controller {
     last_t_ns: Option<u64>,
     /// The sampling schedule the steps' intervals come from.
     clock: SampleClock,
+    /// The torque commanded at the last step [N·m] (compared with a measured torque).
+    last_cmd: Option<Vector2<f64>>,
     /// Last η̂/ω per wheel (the estimator's encoder propagation of v̂) [1].
     last_ratio: Vector2<f64>,
     /// Sample time of the first step since construction or reset (soft start; a warm start
@@ -146,6 +148,28 @@ pub struct Controller {
     /// The last step was traction-limited with the reference ahead: slow the reference.
     slow: bool,
     warm: Option<WarmPrior>,
+}
+
+/// A measured torque this far short of the command [N·m] ...
+const BASE_CLIP_ABS: f64 = 0.02;
+/// ... plus this fraction of the command [1] means the base clipped it.
+const BASE_CLIP_REL: f64 = 0.02;
+
+/// The reference `r` moved by δ [s] along itself (first order in the pose, the speeds by their
+/// derivatives).
+fn shift_reference(r: &Reference, delta_s: f64) -> Reference {
+    if delta_s == 0.0 {
+        return *r;
+    }
+    let (sn, cs) = r.theta_r.sin_cos();
+    Reference {
+        x_r: r.x_r + r.v_r * cs * delta_s,
+        y_r: r.y_r + r.v_r * sn * delta_s,
+        theta_r: r.theta_r + r.w_r * delta_s,
+        v_r: r.v_r + r.v_r_dot * delta_s,
+        w_r: r.w_r + r.w_r_dot * delta_s,
+        ..*r
+    }
 }
 
 fn vec2(a: Vector2<f64>) -> [f64; 2] {
@@ -172,6 +196,7 @@ impl Controller {
             e_i: Vector2::zeros(),
             last_t_ns: None,
             clock: SampleClock::new(),
+            last_cmd: None,
             last_ratio: Vector2::new(1.0, 1.0),
             start_t_ns: None,
             slow: false,
@@ -200,6 +225,7 @@ impl Controller {
         self.e_i = Vector2::zeros();
         self.last_t_ns = None;
         self.clock.reset();
+        self.last_cmd = None;
         self.last_ratio = Vector2::new(1.0, 1.0);
         self.start_t_ns = None;
         self.slow = false;
@@ -422,6 +448,13 @@ impl Controller {
         // samples bridged, stamp jitter attenuated), clipped to dt_max.
         let interval = self.clock.interval(&cfg.clock, sample.t_ns, cfg.dt);
         let dt = interval.dt.min(cfg.dt_max);
+        // The interval the torque computed now will be held for: the base's period as the
+        // clock tracks it. Gains that set a discrete loop's step (the observer's layer, the
+        // feedback bound, the wheel-speed loop) are scheduled from it, not from the elapsed
+        // interval: a lost sample must not change them for one step (a sliding-mode layer
+        // that changes width moves the equivalent injection, measured as a 0.02 jump of the
+        // slip estimate and a torque spike to the limit after every lost sample).
+        let period = self.clock.period_s().unwrap_or(cfg.dt).min(cfg.dt_max);
         self.last_t_ns = Some(sample.t_ns);
         // Encoders through the calibrated scale (effective radius / model radius).
         let scaled;
@@ -447,9 +480,9 @@ impl Controller {
 
         // Slip observer (fwnn-smo) or η̂ = ω (no estimation).
         let (eta_hat, i_hat, s_obs, mut flags) = if cfg.kind.has_observer() {
-            let mut o = self
-                .obs
-                .update(&cfg.observer, p, st.theta, st.v, st.w, st.omega, dt);
+            let mut o =
+                self.obs
+                    .update(&cfg.observer, p, st.theta, st.v, st.w, st.omega, dt, period);
             let oc = &cfg.observer;
             for k in 0..2 {
                 let off = (o.eta_hat[k] - eta_ground[k]).abs();
@@ -472,8 +505,12 @@ impl Controller {
                 slip_flags::NO_OBSERVER,
             )
         };
+        // The reference was looked up at the sample's stamp; move it to the instant the clock
+        // says the sample was taken (first order along the path: a stamp ±100 µs off at 1 m/s
+        // is ±0.1 mm of reference, k1·0.1 mm of speed demand, per step).
+        let shifted = shift_reference(r_given, self.clock.offset_s());
         // Reference time scaling (slowed while the floor cannot deliver).
-        let r = self.scaler.step(&cfg.time_scale, r_given, self.slow, dt);
+        let r = self.scaler.step(&cfg.time_scale, &shifted, self.slow, dt);
 
         // Kinematic loop on the velocity direction θ + β (β: side-slip angle from v̂_lat), so
         // that a robot creeping sideways in a turn steers its path, not its heading, onto the
@@ -484,13 +521,15 @@ impl Controller {
             .clamp(-cfg.max_side_slip, cfg.max_side_slip);
         let err = tracking_error(st.x, st.y, st.theta, &r);
         let err_ctl = tracking_error(st.x, st.y, st.theta + beta, &r);
-        // The error derivatives in η̇_d take the smoothed rates (sensor noise there is
-        // multiplied by M̄ in the feedforward, see EstimatorConfig::rate_tau_s).
+        // The error derivatives in η̇_d take the smoothed yaw rate (gyro noise there is
+        // multiplied by M̄ in the feedforward, see EstimatorConfig::rate_tau_s); the speed
+        // stays raw (its lag, not its noise, mattered: a smoothed v̂ in a braking skid biased
+        // ẋ_e and tripled the slip-estimate error on the wet line).
         let kin = auxiliary(
             &cfg.kinematic,
             p,
             err_ctl,
-            st.v_smooth,
+            st.v,
             st.w_smooth,
             &r,
             cfg.speed_limit,
@@ -519,11 +558,11 @@ impl Controller {
         } else {
             p.i_w
         };
-        let mut g_max = cfg.loop_gain_max * inertia / dt;
+        let mut g_max = cfg.loop_gain_max * inertia / period;
         if cfg.kind.has_observer() && cfg.observer_loop_ratio > 0.0 {
             // The observer-fed loop also sees the observer's layer (k_layer [1/s]) and a
             // tyre's slip compliance: its crossover G/λ_min stays k_layer/ratio below it.
-            let (k_layer, _) = SlipObserver::scheduled_gains(&cfg.observer, dt);
+            let (k_layer, _) = SlipObserver::scheduled_gains(&cfg.observer, period);
             g_max = g_max.min(inertia * k_layer / cfg.observer_loop_ratio);
         }
         let (tau_law, u_hat, eval) = match &self.law {
@@ -573,6 +612,7 @@ impl Controller {
             eta_ground,
             tau_meas,
             dt,
+            period,
         );
         let mut tau_raw = tc.tau;
 
@@ -598,6 +638,21 @@ impl Controller {
                 };
             }
         }
+        // The base's own limit: when it reports the torque it applied (motor current), a
+        // measured torque short of the last command, in the command's direction, means the base
+        // clipped below the configured limit; the wheel is saturated all the same.
+        if let (Some(m), Some(c)) = (tau_meas, self.last_cmd) {
+            for k in 0..2 {
+                let short = c[k].abs() - m[k].abs();
+                if c[k] * m[k] >= 0.0 && short > BASE_CLIP_ABS + BASE_CLIP_REL * c[k].abs() {
+                    sat |= if k == 0 {
+                        saturation::LEFT
+                    } else {
+                        saturation::RIGHT
+                    };
+                }
+            }
+        }
         let mut e_i_new = e_i;
         for k in 0..2 {
             let bit = if k == 0 {
@@ -612,6 +667,7 @@ impl Controller {
         }
         self.e_i = e_i_new;
         self.tcs.applied(st.omega, tau);
+        self.last_cmd = Some(tau);
         let limited = tc.limited[0] || tc.limited[1];
         // The floor cannot deliver the path's longitudinal acceleration: both wheels limited
         // while pushing the same way, the reference ahead. (One wheel limited is a yaw demand:

@@ -49,7 +49,7 @@ pub struct EstimatorConfig {
     pub k_lat: f64,
     /// Bound of |v̂_lat| [m/s].
     pub v_lat_max: f64,
-    /// Time constant of the smoothed rates v̄, w̄ [s] (0: none). They feed only the kinematic
+    /// Time constant of the smoothed yaw rate w̄ [s] (0: none). It feeds only the kinematic
     /// loop's error derivatives in η̇_d, whose M̄ η̇_d feedforward otherwise multiplies the
     /// yaw-rate sensor's white noise by k3 v_r M̄/r per step (measured: 0.01 rad/s of gyro noise
     /// was 0.55 of the 0.68 N·m torque chatter on the lab circle).
@@ -91,8 +91,6 @@ pub struct EstState {
     pub omega: Vector2<f64>,
     /// Lateral (side-slip) velocity v̂_lat [m/s], robot frame, + left.
     pub v_lat: f64,
-    /// v̂ low-passed with `rate_tau_s` [m/s] (for derivative feedforwards only).
-    pub v_smooth: f64,
     /// θ̇ low-passed with `rate_tau_s` [rad/s] (for derivative feedforwards only).
     pub w_smooth: f64,
 }
@@ -102,7 +100,7 @@ pub struct EstState {
 pub struct Estimator {
     init_pose: bool,
     enc_seen: bool,
-    rates_seen: bool,
+    w_seen: bool,
     st: EstState,
 }
 
@@ -127,7 +125,7 @@ impl Estimator {
     pub fn is_finite(&self) -> bool {
         let s = &self.st;
         [
-            s.x, s.y, s.theta, s.v, s.w, s.omega.x, s.omega.y, s.v_lat, s.v_smooth, s.w_smooth,
+            s.x, s.y, s.theta, s.v, s.w, s.omega.x, s.omega.y, s.v_lat, s.w_smooth,
         ]
         .iter()
         .all(|v| v.is_finite())
@@ -166,14 +164,12 @@ impl Estimator {
             let d = self.st.omega - prev.omega;
             self.st.v += 0.5 * r * (ratio.x * d.x + ratio.y * d.y);
         }
-        if self.rates_seen {
+        if self.w_seen {
             let a = crate::discrete::lowpass_gain(cfg.rate_tau_s, dt);
-            self.st.v_smooth += a * (self.st.v - self.st.v_smooth);
             self.st.w_smooth += a * (self.st.w - self.st.w_smooth);
         } else {
-            self.st.v_smooth = self.st.v;
             self.st.w_smooth = self.st.w;
-            self.rates_seen = true;
+            self.w_seen = true;
         }
         let pos_ok = ok(v, sensor_valid::POSITION, &[m.x, m.y]);
         let head_ok = ok(v, sensor_valid::HEADING, &[m.theta]);

@@ -129,6 +129,10 @@ pub struct SlipObserver {
     i_report: Vector2<f64>,
     prior: Option<Vector2<f64>>,
     reseed: [Option<f64>; 2],
+    /// The virtual headings' rates θ̂̇_j = ±2v/l + ν_j of the last update [rad/s]: integrated
+    /// over the interval that has elapsed when the next sample arrives (a lost sample makes
+    /// that interval longer, and the prediction must span it).
+    rate: Option<Vector2<f64>>,
 }
 
 impl SlipObserver {
@@ -213,7 +217,9 @@ impl SlipObserver {
     }
 
     /// One step: heading θ [rad], ground speed v [m/s], yaw rate w [rad/s], encoder speeds
-    /// ω [rad/s], period dt [s].
+    /// ω [rad/s], the interval dt [s] elapsed since the last update (the virtual headings are
+    /// predicted over it) and the base's sample period [s] the gains are scheduled from (it
+    /// is the interval the injection computed now acts over).
     #[allow(clippy::too_many_arguments)]
     pub fn update(
         &mut self,
@@ -224,13 +230,18 @@ impl SlipObserver {
         w: f64,
         omega: Vector2<f64>,
         dt: f64,
+        period: f64,
     ) -> ObserverOutput {
         let l = p.track();
         let g = l / (2.0 * p.r);
+        // Predict the virtual headings to this sample over the elapsed interval.
+        if let Some(rate) = self.rate {
+            self.theta_hat += rate * dt;
+        }
         // |η_k| ≤ (|v| + b|θ̇|)/r whatever the slip.
         let ground_bound = (v.abs() + p.b * w.abs()) / p.r;
         let bound = |k: usize| omega[k].abs().max(ground_bound);
-        let (k_layer, l_lin) = Self::scheduled_gains(cfg, dt);
+        let (k_layer, l_lin) = Self::scheduled_gains(cfg, period);
         if !self.init {
             // Start on the sliding surface assuming no slip: ν₁ = −(2r/l)ω_l, ν₂ = (2r/l)ω_r;
             // with a prior î, on the one it implies: ĝ = η(ω, î) instead of ω.
@@ -271,8 +282,7 @@ impl SlipObserver {
             nu[j] = Self::injection(l_lin, big_l, delta, s);
         }
         let g_hat = Vector2::new(-g * nu[0], g * nu[1]);
-        self.theta_hat[0] += dt * (2.0 * v / l + nu[0]);
-        self.theta_hat[1] += dt * (-2.0 * v / l + nu[1]);
+        self.rate = Some(Vector2::new(2.0 * v / l + nu[0], -2.0 * v / l + nu[1]));
         for j in 0..2 {
             if omega[j].abs().max(g_hat[j].abs()) > cfg.omega_min {
                 self.i_hat[j] = slip_ratio(omega[j], g_hat[j]).clamp(-cfg.i_max, cfg.i_max);

@@ -109,6 +109,18 @@ impl SampleClock {
         self.origin_ns.map(|_| self.period_ns * 1e-9)
     }
 
+    /// The tracked sampling instant minus the last sample's stamp [s] (0 before the first
+    /// sample, or after a re-synchronisation): a reference looked up at the stamp is this far
+    /// from the instant the sample was taken at.
+    pub fn offset_s(&self) -> f64 {
+        match self.origin_ns {
+            Some(origin) if self.last_stamp_ns >= origin => {
+                (self.t_hat_ns - (self.last_stamp_ns - origin) as f64) * 1e-9
+            }
+            _ => 0.0,
+        }
+    }
+
     /// The interval of the sample stamped `t_ns`, for a base of nominal period `nominal_s`
     /// [s]. The first sample, and a stamp not after the previous one, get the tracked period.
     pub fn interval(&mut self, cfg: &ClockConfig, t_ns: u64, nominal_s: f64) -> Interval {
@@ -214,6 +226,21 @@ mod tests {
             .fold(0.0, f64::max);
         assert!(worst < 2.5e-5, "interval error {worst}");
         let total: f64 = iv[1..].iter().map(|i| i.dt).sum();
+        let mut c = SampleClock::new();
+        let worst_offset = stamps
+            .iter()
+            .enumerate()
+            .map(|(k, &t)| {
+                c.interval(&ClockConfig::default(), t, T);
+                let true_t = (1_000_000_000 + k as u64 * 1_000_000) as f64 * 1e-9;
+                if k > 200 {
+                    (t as f64 * 1e-9 + c.offset_s() - true_t).abs()
+                } else {
+                    0.0
+                }
+            })
+            .fold(0.0, f64::max);
+        assert!(worst_offset < 4e-5, "tracked instant off by {worst_offset}");
         let span = (stamps[stamps.len() - 1] - stamps[0]) as f64 * 1e-9;
         assert!((total - span).abs() < 2e-4, "{total} vs {span}");
     }

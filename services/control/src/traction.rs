@@ -100,7 +100,8 @@ impl TractionControl {
     }
 
     /// Update the disturbance observer with the new encoder speeds `omega` [rad/s] after `dt`
-    /// [s] (with `measured` the torque the base reports it applied over that period, if it
+    /// [s] (the elapsed interval; `period` [s], the base's sample period, sets the wheel-speed
+    /// loop's step) (with `measured` the torque the base reports it applied over that period, if it
     /// does, else the last command), then limit the law's torque `tau` [N·m] given the
     /// ground-referred speeds `eta` [rad/s]. `i_w` is the wheel's own inertia [kg·m²].
     #[allow(clippy::too_many_arguments)]
@@ -113,6 +114,7 @@ impl TractionControl {
         eta: Vector2<f64>,
         measured: Option<Vector2<f64>>,
         dt: f64,
+        period: f64,
     ) -> TractionOutput {
         if let Some((omega0, cmd0)) = self.last {
             let tau0 = measured.unwrap_or(cmd0);
@@ -131,7 +133,7 @@ impl TractionControl {
             return out;
         }
         // τ − T̂ = k_w (ω* − ω) moves ω by k_w·dt/I_w of the gap in one step: the exact step.
-        let k_w = i_w * crate::discrete::effective_rate(1.0 / cfg.wheel_tau_s, dt);
+        let k_w = i_w * crate::discrete::effective_rate(1.0 / cfg.wheel_tau_s, period);
         for k in 0..2 {
             let (lo, hi) = omega_window(eta[k], cfg.peak_slip, cfg.omega_margin);
             if omega[k] > hi {
@@ -174,7 +176,7 @@ mod tests {
         let eta = Vector2::new(10.0, 10.0);
         let mut omega = eta;
         for _ in 0..2000 {
-            let out = tc.limit(&cfg, i_w, Vector2::new(5.0, -5.0), omega, eta, None, dt);
+            let out = tc.limit(&cfg, i_w, Vector2::new(5.0, -5.0), omega, eta, None, dt, dt);
             tc.applied(omega, out.tau);
             omega += out.tau * (dt / i_w);
         }

@@ -18,7 +18,7 @@ fn circle(k: u64) -> (Measurement, Reference) {
         y: t.sin(),
         theta: t + std::f64::consts::FRAC_PI_2,
         v: 1.0,
-        valid: wmr_model::measured::ALL,
+        valid: wmr_model::measured::ALL & !wmr_model::measured::MEASURED_TORQUE,
         ..Default::default()
     };
     let r = Reference {

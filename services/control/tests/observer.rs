@@ -20,7 +20,7 @@ fn run(cfg: &ObserverConfig, eta: impl Fn(f64) -> [f64; 2], slip: [f64; 2], secs
         let e = eta(t);
         let (v, w) = p.body_speeds(&Vector2::new(e[0], e[1]));
         let omega = Vector2::new(e[0] / (1.0 - slip[0]), e[1] / (1.0 - slip[1]));
-        let out = o.update(cfg, &p, theta, v, w, omega, dt);
+        let out = o.update(cfg, &p, theta, v, w, omega, dt, dt);
         if k > n / 2 {
             worst = worst
                 .max((out.i_hat[0] - slip[0]).abs())

@@ -6,6 +6,13 @@
 //! duplicate), so a lost command costs one retry and changes nothing, and a controller
 //! restarted mid-run picks the run up. A protocol-v2 command says what it is, so there is no
 //! guessing: only an `Answer` to the awaited sample is applied ([`judge`]).
+//!
+//! The sample published is what the plant's link delivers this period (`PlantStep::sent`,
+//! `[plant.link]`), with the sequence number of the period it was measured in
+//! (`PlantStep::sent_k`: k − latency_periods) and its own (possibly jittered) `t_ns`; the
+//! awaited answer is the one to that (seq, t_ns). A period whose sample is lost (or not yet
+//! due under latency) publishes nothing, waits for nothing and applies the last torque
+//! answered, exactly as the one-process run (`wmr_loop::run`) holds it.
 
 use std::sync::mpsc::RecvTimeoutError;
 use std::time::{Duration, Instant};
@@ -89,10 +96,16 @@ pub fn run(
         ..Default::default()
     };
     let mut to_drop = opts.drop_answer_to;
+    let mut last_tau = [0.0; 2];
     let start = Instant::now();
     while !sim.is_done() {
         let step = sim.sample();
-        let s = wire::sensor_sample(step.k, &step.measurement);
+        let Some(m) = step.sent else {
+            sim.apply(last_tau);
+            progress(sim);
+            continue;
+        };
+        let s = wire::sensor_sample(step.sent_k, &m);
         let sent = link.publish_step(&s, &wire::plant_truth(step.k, &step.truth));
         let mut last_send = sent;
         let tau = loop {
@@ -129,6 +142,7 @@ pub fn run(
                 stats.retransmits += 1;
             }
         };
+        last_tau = tau;
         sim.apply(tau);
         progress(sim);
     }

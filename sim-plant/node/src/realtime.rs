@@ -7,8 +7,12 @@
 //! - with no applied answer for `command_timeout`, the torque goes to zero (a dead or frozen
 //!   controller stops the robot instead of leaving the last torque on).
 //!
-//! Per period k: publish sample k, sleep to the end of the period, take what arrived, apply.
-//! The wake-up lateness against each deadline is the period jitter.
+//! Per period k: publish what the plant's link delivers (`PlantStep::sent`, `[plant.link]`:
+//! the sample of period k − latency_periods, under its own seq `PlantStep::sent_k`; nothing
+//! when it is lost or not yet due), sleep to the end of the period, take what arrived, apply.
+//! The wake-up lateness against each deadline is the period jitter. Answer statistics count
+//! the samples actually published: a sample is late when its answer arrives after the end of
+//! the period it was published in, missing when no answer arrives.
 
 use std::time::{Duration, Instant};
 
@@ -93,7 +97,9 @@ pub fn run(
 ) -> LoopStats {
     let period = Duration::from_secs_f64(sim.spec().dt_s);
     let total = sim.steps_total() as usize;
-    let mut sent_at: Vec<Option<Instant>> = vec![None; total];
+    // Per sample seq: when it was published and in which period.
+    let mut sent_at: Vec<Option<(Instant, usize)>> = vec![None; total];
+    let mut newest_sent: Option<u64> = None;
     let mut arrived_at: Vec<Option<Instant>> = vec![None; total];
     let mut jitter = Latency::default();
     let mut stats = LoopStats {
@@ -106,8 +112,12 @@ pub fn run(
     while !sim.is_done() {
         let step = sim.sample();
         let k = step.k as usize;
-        let s = wire::sensor_sample(step.k, &step.measurement);
-        sent_at[k] = Some(link.publish_step(&s, &wire::plant_truth(step.k, &step.truth)));
+        if let Some(m) = &step.sent {
+            let s = wire::sensor_sample(step.sent_k, m);
+            let at = link.publish_step(&s, &wire::plant_truth(step.k, &step.truth));
+            sent_at[step.sent_k as usize] = Some((at, k));
+            newest_sent = Some(step.sent_k);
+        }
         let deadline = deadline_of(k);
         let now = Instant::now();
         if deadline > now {
@@ -123,7 +133,16 @@ pub fn run(
             if a.cmd.kind == CommandKind::Answer && j < total && arrived_at[j].is_none() {
                 arrived_at[j] = Some(a.at);
             }
-            hold.take(&a.cmd, step.k, a.at);
+            match newest_sent {
+                Some(n) => {
+                    hold.take(&a.cmd, n, a.at);
+                }
+                // Nothing sent yet: no answer can be ours, a stop still stops.
+                None if a.cmd.kind != CommandKind::Answer => {
+                    hold.take(&a.cmd, 0, a.at);
+                }
+                None => {}
+            }
         }
         let tau = hold.torque(Instant::now());
         if tau == [0.0; 2] {
@@ -140,25 +159,30 @@ pub fn run(
         }
     }
     let mut rtt = Latency::default();
-    for k in 0..total {
-        match (sent_at[k], arrived_at[k]) {
-            (Some(sent), Some(at)) => {
+    let mut published = 0u64;
+    for j in 0..total {
+        let Some((sent, period)) = sent_at[j] else {
+            continue;
+        };
+        published += 1;
+        match arrived_at[j] {
+            Some(at) => {
                 rtt.record_ns(at.saturating_duration_since(sent).as_nanos() as u64);
-                if at > deadline_of(k) {
+                if at > deadline_of(period) {
                     stats.late += 1;
-                    if sent > deadline_of(k) {
+                    if sent > deadline_of(period) {
                         stats.late_sample_sent_late += 1;
                     }
                 }
             }
-            _ => stats.missing += 1,
+            None => stats.missing += 1,
         }
     }
     stats.steps = sim.step_index();
     stats.steps_per_s = stats.steps as f64 / start.elapsed().as_secs_f64();
     stats.rtt = rtt.percentiles();
     stats.wake_jitter = Some(jitter.percentiles());
-    stats.deadline_miss_ratio = Some((stats.late + stats.missing) as f64 / total.max(1) as f64);
+    stats.deadline_miss_ratio = Some((stats.late + stats.missing) as f64 / published.max(1) as f64);
     stats.rejected = link.rejected.load(std::sync::atomic::Ordering::Relaxed);
     stats
 }
