@@ -49,7 +49,7 @@ fn every_controller_holds_at_500_200_and_100_hz() {
     // (scenario, fwnn-smo max position [m], chatter [N·m]): the bounds, and 3× what
     // was measured (1.2e-5 / 3.6e-5 / 1.5e-4 m; 2.6e-4 / 1.3e-3 / 0.110 N·m).
     for (name, pos, chatter, pos3, chatter3) in [
-        ("circle-slip-500hz", 1e-3, 0.1, 3.5e-5, 1e-3),
+        ("circle-slip-500hz", 1e-3_f64, 0.1_f64, 3.5e-5, 1e-3),
         ("circle-slip-200hz", 3e-3, 0.2, 1.1e-4, 4e-3),
         ("circle-slip-100hz", 1e-2, 0.3, 4.5e-4, 0.33),
     ] {
