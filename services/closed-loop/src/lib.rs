@@ -15,6 +15,7 @@
 #![allow(rustdoc::broken_intra_doc_links)]
 
 pub mod across;
+pub mod calibrate;
 pub mod evaluate;
 pub mod procs;
 pub mod remote;

@@ -9,6 +9,7 @@
 #![allow(rustdoc::broken_intra_doc_links)]
 
 pub mod asmc;
+pub mod calibration;
 pub mod config;
 pub mod controller;
 pub mod discrete;
@@ -22,6 +23,7 @@ pub mod sample_clock;
 pub mod time_scale;
 pub mod traction;
 
+pub use calibration::{Calibration, CalibrationConfig, CalibrationError, Calibrator};
 pub use config::{ConfigError, ControllerConfig, ControllerKind};
 pub use controller::{ControlOutput, Controller, FwnnWeights, Learned};
 pub use wmr_model::{Measurement, Reference, RobotParams};
