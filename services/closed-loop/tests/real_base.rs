@@ -150,3 +150,28 @@ fn fwnn_on_a_heavy_robot_ablation() {
     assert!(on <= 0.85 * off); // measured 4.7e-5 vs 6.3e-5 (−25 %)
     assert!(lab_on <= 1.3 * lab_off); // measured 2.9e-4 vs 2.6e-4 (+11 %)
 }
+
+#[test]
+fn a_calibrated_controller_tracks_wheels_that_are_not_the_model_s() {
+    // Wheels 3 % over / 2 % under the model's radius and a ground-speed sensor 1 cm/s off: the
+    // calibration drive measures them, and the calibrated controller tracks the paper's
+    // circle 10× better than the uncalibrated one.
+    use wmr_loop::calibrate::{calibrate_scenario, calibration_config, CalibrationDrive};
+    let s = scenario("calibration-wheels-lab");
+    let (cal, _) = calibrate_scenario(&s, &CalibrationDrive::default(), calibration_config(&s))
+        .expect("calibration");
+    let [l, r] = cal.encoder_scale.map(|e| e.value);
+    let bias = cal.ground_speed_bias.expect("bias estimated").value;
+    eprintln!("encoder_scale [{l:.5}, {r:.5}], ground_speed_bias {bias:.5} m/s");
+    assert!((l - 1.03).abs() < 1e-3 && (r - 0.98).abs() < 1e-3); // measured 1.4e-4, 0.8e-4
+    assert!((bias - 0.01).abs() < 5e-4); // measured 4.8e-5 m/s
+    let set = format!("encoder_scale = [{l}, {r}]\nestimator.ground_speed_bias = {bias}");
+    for kind in ControllerKind::ALL {
+        let raw = run("calibration-wheels-lab", kind).traction.max_position;
+        let cal = run_with("calibration-wheels-lab", kind, &set)
+            .traction
+            .max_position;
+        eprintln!("{kind}: max position {raw:.2e} m uncalibrated, {cal:.2e} m calibrated");
+        assert!(cal <= 0.2 * raw, "{kind}"); // measured 2.4e-3 → 2.2e-4 (fwnn-smo), 4.0e-3 → 2.1e-4
+    }
+}
