@@ -7,6 +7,7 @@
 //! - [`checkpoint`]: FWNN weights saved and restored across restarts;
 //! - [`server`]: the Zenoh declarations, watchdog, checkpoint tasks and graceful shutdown.
 
+pub mod cadence;
 pub mod checkpoint;
 pub mod config;
 pub mod reference;

@@ -19,6 +19,7 @@ use wmr_protocol::{
     SequenceGuard, SlipEstimate, TorqueCommand, ValidationError,
 };
 
+use crate::cadence::Cadence;
 use crate::config::ServiceConfig;
 use crate::reference::{ReferenceTrack, TrackRefusal};
 use crate::wire;
@@ -63,6 +64,8 @@ pub struct RobotLoop {
     stopped: bool,
     last_sample: Option<SensorSample>,
     last_sample_at: Option<Instant>,
+    /// The sensor stream's cadence against `service.control_period_s`.
+    cadence: Cadence,
     last_output: ControlOutput,
     compute_ns: u64,
     since_status: u32,
@@ -105,6 +108,7 @@ impl RobotLoop {
             stopped: false,
             last_sample: None,
             last_sample_at: None,
+            cadence: Cadence::new(config.service.control_period_s),
             last_output: ControlOutput::default(),
             compute_ns: 0,
             since_status: 0,
@@ -268,6 +272,8 @@ impl RobotLoop {
             if jumped {
                 tracing::info!(robot = %self.robot, "sensor clock jumped; controller state reset");
                 self.controller.reset();
+            } else {
+                self.cadence.gap(&self.robot, sample.t_ns - last.t_ns, now);
             }
             if sample.t_ns <= last.t_ns {
                 // A restarted base: references far ahead of its new clock are on the old one
