@@ -2,7 +2,9 @@
 //! torque sequence of the one-process `wmr-eval` bit for bit, and the same metrics — also
 //! when an answer is lost on purpose: the plant sends the sample again, the controller
 //! answers the repeat with the same command (counted as a duplicate, not a rejection), and
-//! nothing guesses.
+//! nothing guesses; and on a base with lost samples, a transport delay, wheels off the model's
+//! radius and motors that clip and report it (the plant publishes nothing for a lost sample and
+//! holds the last torque, as `wmr-eval` does).
 
 use std::time::Duration;
 
@@ -31,7 +33,8 @@ fn check(scenario_name: &str, controller: &str, drop_answer_to: Option<u64>) {
     );
     assert!(run.success(), "plant failed: {}", run.stdout);
     let plant = run.summary.clone().expect("plant JSON");
-    let counters = rig.rec.query_config("r1").expect("config reply")["counters"].clone();
+    let reply = rig.rec.query_config("r1").expect("config reply");
+    let counters = reply["counters"].clone();
     let summary = json(&rig.evaluate("r1", scenario_name, controller, &run));
 
     let a = torque_bits(&eval_csv);
@@ -58,7 +61,16 @@ fn check(scenario_name: &str, controller: &str, drop_answer_to: Option<u64>) {
         assert!(num(&counters, "sensor_duplicate") >= 1.0, "{counters}");
     }
     assert_eq!(num(&counters, "stale_sequence"), 0.0, "{counters}");
-    assert_eq!(num(&counters, "sensor_accepted"), 20_000.0, "{counters}");
+    let accepted = num(&counters, "sensor_accepted");
+    if scenario_name == "circle-slip-base-faults" {
+        // 2 % lost (and the first period's sample is still in flight under the delay).
+        assert!((19_400.0..19_800.0).contains(&accepted), "{counters}");
+        // (Wall-clock watchdog trips are not asserted: in lockstep on a loaded machine a slow
+        // plant trips it without any consequence, and the torques above are identical.)
+        let _ = &reply;
+    } else {
+        assert_eq!(accepted, 20_000.0, "{counters}");
+    }
     rig.stop();
 }
 
@@ -68,6 +80,11 @@ fn lockstep_over_zenoh_is_bit_identical_to_wmr_eval() {
     // baseline without observer.
     check("paper-circle-slip-lab", "fwnn-smo", None);
     check("paper-circle-slip", "asmc", None);
+}
+
+#[test]
+fn a_base_with_lost_samples_delay_wrong_wheels_and_clipping_stays_bit_identical() {
+    check("circle-slip-base-faults", "fwnn-smo", None);
 }
 
 #[test]

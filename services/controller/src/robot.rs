@@ -45,7 +45,9 @@ pub struct RobotLoop {
     controller: Controller,
     limits: Limits,
     watchdog: Duration,
-    watchdog_plant_ns: u64,
+    /// A plant-clock gap longer than this resets the controller [ns]: max(watchdog,
+    /// `controller.dt_max`).
+    jump_plant_ns: u64,
     status_every: u32,
     sensor_seq: SequenceGuard,
     reference_seq: SequenceGuard,
@@ -93,7 +95,7 @@ impl RobotLoop {
             controller: Controller::new(&config.controller)?,
             limits: config.limits,
             watchdog: Duration::from_secs_f64(watchdog_s),
-            watchdog_plant_ns: (watchdog_s * 1e9) as u64,
+            jump_plant_ns: (watchdog_s.max(config.controller.dt_max) * 1e9) as u64,
             status_every: s.status_every,
             sensor_seq: SequenceGuard::default(),
             reference_seq: SequenceGuard::default(),
@@ -264,11 +266,14 @@ impl RobotLoop {
         self.sensor_restart_allowed = false;
         self.counters.sensor_accepted += 1;
 
-        // A gap on the plant clock longer than the watchdog, or time running backwards, means
+        // A gap on the plant clock longer than the watchdog and than the longest interval the
+        // controller integrates over (`controller.dt_max`), or time running backwards, means
         // the base restarted or stalled: start the dynamic state afresh (learned weights stay).
+        // Shorter gaps are lost samples, which the controller bridges (a burst of 4 plus stamp
+        // jitter is more than the 5-period watchdog: resetting there cost 1–2 mm on MuJoCo).
         if let Some(last) = self.last_sample {
-            let jumped =
-                sample.t_ns <= last.t_ns || sample.t_ns - last.t_ns > self.watchdog_plant_ns.max(1);
+            let jumped = sample.t_ns <= last.t_ns
+                || sample.t_ns - last.t_ns > self.jump_plant_ns.max(1);
             if jumped {
                 tracing::info!(robot = %self.robot, "sensor clock jumped; controller state reset");
                 self.controller.reset();

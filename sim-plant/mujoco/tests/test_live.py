@@ -61,14 +61,18 @@ def _scenario(tmp: Path, sensors: str) -> Path:
     return path
 
 
+SCENARIO_TORQUE_LIMIT = 3.0  # a scenario's default [controller] torque_limit (ControllerConfig)
+
+
 def _controller_config(scenario: Path, kind: str, out: Path) -> Path:
     """Every key optional: the defaults, plus the robot, the plant's period, the kind and the
-    scenario's `[controller] torque_limit` (what `procs::service_config` sets here)."""
+    scenario's `[controller] torque_limit`, 3 N·m when the scenario has none (what
+    `procs::service_config` sets here)."""
     doc = tomllib.loads(scenario.read_text())
     dt = doc["plant"]["dt_s"]
+    limit = float(doc.get("controller", {}).get("torque_limit", SCENARIO_TORQUE_LIMIT))
     out.write_text(f'[service]\nrobots = ["{ROBOT}"]\ncontrol_period_s = {dt!r}\n\n'
-                   f'[controller]\nkind = "{kind}"\n'
-                   f'torque_limit = {float(doc["controller"]["torque_limit"])!r}\n')
+                   f'[controller]\nkind = "{kind}"\ntorque_limit = {limit!r}\n')
     return out
 
 
@@ -120,10 +124,27 @@ def arc_reference(t: np.ndarray, path: dict) -> tuple[np.ndarray, np.ndarray]:
 
 def run_live(tmp: Path, kind: str, sensors: str) -> tuple[dict, dict[str, np.ndarray]]:
     """Controller, planner, then the plant in lockstep; the plant's summary and trace."""
+    summary, trace, _ = run_live_scenario(tmp, kind, _scenario(tmp, sensors))
+    return summary, trace
+
+
+def controller_state(session: zenoh.Session) -> dict:
+    """The controller's answer on its `config` queryable (mode, watchdog_trips, counters,
+    status, config: `services/controller/src/server.rs`, `describe`)."""
+    for r in session.get(f"wmr/{ROBOT}/config", timeout=5.0):
+        if r.ok is not None:
+            return json.loads(r.ok.payload.to_string())
+    pytest.fail("the controller did not answer its config query after the run", pytrace=False)
+
+
+def run_live_scenario(tmp: Path, kind: str, scenario: Path,
+                      rust_log: str | None = None) -> tuple[dict, dict[str, np.ndarray], dict]:
+    """Controller, planner, then the plant in lockstep on `scenario`; the plant's summary, its
+    trace and the controller's state after the run (`controller_state`). The controller's log
+    is `tmp/wmr-controller.log` (RUST_LOG `rust_log`, else the environment's, else warn)."""
     ctrl, planner = _binaries()
-    scenario = _scenario(tmp, sensors)
     endpoint = _free_endpoint()
-    env = dict(os.environ, RUST_LOG=os.environ.get("RUST_LOG", "warn"))
+    env = dict(os.environ, RUST_LOG=rust_log or os.environ.get("RUST_LOG", "warn"))
     children = Children(tmp)
     try:
         config = _controller_config(scenario, kind, tmp / "controller.toml")
@@ -133,15 +154,16 @@ def run_live(tmp: Path, kind: str, sensors: str) -> tuple[dict, dict[str, np.nda
             children.start("wmr-planner", [planner, "--scenario", scenario, "--robot", ROBOT,
                                            "--zenoh-connect", endpoint], env=env)
             _wait_alive(session, keys.alive(ROBOT, "planner"), children)
-        trace = tmp / "trace.csv"
-        plant = children.start("wmr-mujoco-plant", [
-            sys.executable, "-m", "wmr_mujoco.cli", "--scenario", scenario, "--clock", "lockstep",
-            "--robot", ROBOT, "--zenoh-connect", endpoint, "--json", "--trace", trace],
-            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
-        out, err = plant.communicate(timeout=300)
-        assert plant.returncode == 0, f"plant failed ({plant.returncode}):\n{out[-3000:]}\n{err[-3000:]}"
+            trace = tmp / "trace.csv"
+            plant = children.start("wmr-mujoco-plant", [
+                sys.executable, "-m", "wmr_mujoco.cli", "--scenario", scenario, "--clock",
+                "lockstep", "--robot", ROBOT, "--zenoh-connect", endpoint, "--json", "--trace",
+                trace], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+            out, err = plant.communicate(timeout=300)
+            assert plant.returncode == 0, f"plant failed ({plant.returncode}):\n{out[-3000:]}\n{err[-3000:]}"
+            state = controller_state(session)
         data = np.genfromtxt(trace, delimiter=",", names=True)
-        return json.loads(out.strip().splitlines()[-1]), {n: data[n] for n in data.dtype.names}
+        return json.loads(out.strip().splitlines()[-1]), {n: data[n] for n in data.dtype.names}, state
     finally:
         children.close()
 

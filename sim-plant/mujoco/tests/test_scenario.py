@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 from wmr_mujoco.plant import MujocoPlant
-from wmr_mujoco.scenario import Floor, Patch, ScenarioError, load_scenario, plant_spec
+from wmr_mujoco.scenario import Floor, LinkSpec, Patch, ScenarioError, load_scenario, plant_spec
 from wmr_mujoco.trace import CSV_HEADER
 
 from conftest import REPO, SCENARIOS
@@ -47,11 +47,46 @@ def test_no_floor_is_uniform_dry_and_later_patches_lie_on_top():
     ({"payload": {"at_s": 1, "mass_kg": 0}}, "payload"),
     ({"actuator": {"torque_limit": 0}}, "torque_limit"),
     ({"sensors": {"profile": "perfect"}}, "profile"),
-    ({"wheels": 3}, "unknown"),
+    ({"wheelz": 3}, "unknown"),
+    ({"wheels": 3}, "[plant.wheels] must be a table"),
+    ({"wheels": {"radius_scale": [1.05]}}, "radius_scale must be [left, right]"),
+    ({"wheels": {"radius_scale": [1.0, 2.5]}}, "radius_scale (right) must be in [0.5, 2]"),
+    ({"wheels": {"scale": 1.0}}, "unknown"),
+    ({"link": {"loss_prob": 1.0}}, "link.loss_prob"),
+    ({"link": {"loss_prob": -0.1}}, "link.loss_prob"),
+    ({"link": {"burst_max": 0}}, "link.burst_max"),
+    ({"link": {"burst_max": 2.5}}, "link.burst_max must be an integer"),
+    ({"link": {"jitter_s": 0.001}}, "link.jitter_s"),
+    ({"dt_s": 0.01, "link": {"jitter_s": 0.02}}, "link.jitter_s must be in [0, dt_s = 0.01)"),
+    ({"link": {"latency_periods": 10_001}}, "link.latency_periods"),
+    ({"link": {"latency_periods": -1}}, "link.latency_periods"),
+    ({"link": {"drop": 0.1}}, "unknown"),
+    ({"actuator": {"torque_sigma": 0.1}}, "needs actuator.report_torque = true"),
+    ({"actuator": {"report_torque": 1}}, "report_torque must be true or false"),
+    ({"actuator": {"report_torque": True, "torque_sigma": -1.0}}, "torque_sigma"),
+    ({"actuator": {"limit": 1.0}}, "unknown"),
+    ({"slip": {"left": [{"from_s": 1, "to_s": 2, "value": 0.2, "sine_amplitude": 0.1,
+                         "sine_period_s": 1.0}]}}, "[plant.slip]"),
 ])
 def test_refused(plant: dict, why: str):
     with pytest.raises(ScenarioError, match=__import__("re").escape(why)):
         plant_spec({"plant": plant}, "x", Path("."))
+
+
+def test_the_faults_of_a_real_base_parse_with_the_rust_defaults():
+    """`[plant.link]`, `[plant.wheels]`, `[plant.actuator]` report keys (docs/sim-faults.md):
+    absent, every fault is off; given, the values as written."""
+    off = plant_spec({}, "x", Path("."))
+    assert (off.link, off.radius_scale, off.report_torque, off.torque_sigma, off.torque_limit) \
+        == (LinkSpec(0.0, 1, 0.0, 0), (1.0, 1.0), False, 0.0, None) and off.link.is_ideal()
+    on = plant_spec({"plant": {
+        "link": {"loss_prob": 0.02, "burst_max": 3, "jitter_s": 0.002, "latency_periods": 1},
+        "dt_s": 0.01, "wheels": {"radius_scale": [1.05, 1]},
+        "actuator": {"torque_limit": 1.0, "report_torque": True, "torque_sigma": 0.01}}}, "x", Path("."))
+    assert on.link == LinkSpec(0.02, 3, 0.002, 1) and not on.link.is_ideal()
+    assert (on.radius_scale, on.torque_limit, on.report_torque, on.torque_sigma) == ((1.05, 1.0), 1.0, True, 0.01)
+    wheels = load_scenario(REPO / "sim-plant" / "scenarios" / "calibration-wheels-lab.toml")
+    assert wheels.radius_scale == (1.03, 0.98)
 
 
 def test_payload_adds_mass_at_its_time():

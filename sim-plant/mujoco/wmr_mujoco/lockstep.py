@@ -2,6 +2,12 @@
 the `Answer` to sample k arrived. While waiting, the sample is sent again every `retry_s`
 (the controller answers a repeat with its cached answer); only an `Answer` to the awaited
 sample is applied (`judge`), a `Refused` of it ends the run, anything else is ignored.
+
+The sample published is what the plant's link delivers this period (`Step.sent`,
+`[plant.link]`), with the sequence number of the period it was measured in (`Step.sent_k`)
+and its own (possibly jittered) `t_ns`; the awaited answer is the one to that (seq, t_ns). A
+period whose sample is lost (or not yet due under latency) publishes nothing (neither sample
+nor truth), waits for nothing and applies the last torque answered.
 """
 
 from __future__ import annotations
@@ -55,10 +61,15 @@ def run(plant: MujocoPlant, link: PlantLink, opts: LockstepOptions,
     """Runs the plant to its end in lockstep."""
     stats = LoopStats(clock="lockstep")
     rtt: list[float] = []
+    last_tau = (0.0, 0.0)
     start = time.perf_counter()
     while not plant.is_done():
         step = plant.sample()
         s = sensor_sample(step)
+        if s is None:
+            plant.apply(last_tau)
+            progress(plant)
+            continue
         sent = last_send = link.publish_step(s, plant_truth(step))
         while True:
             try:
@@ -81,6 +92,7 @@ def run(plant: MujocoPlant, link: PlantLink, opts: LockstepOptions,
             if now - last_send >= opts.retry_s:
                 last_send = link.publish_sample(s)
                 stats.retransmits += 1
+        last_tau = tau
         plant.apply(tau)
         progress(plant)
     stats.steps = plant.k

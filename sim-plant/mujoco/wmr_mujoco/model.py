@@ -14,6 +14,13 @@ a sphere with condim 1 (frictionless) at `CASTER_X` ahead of the axle, so the wh
 collisions): a pair has its own friction, which the plant sets from the floor map for each
 wheel every physics step (`set_wheel_mu`), and its own `solreffriction` (geoms have none).
 Contact settings are in `CONTACT`.
+
+Radius scale (`[plant.wheels] radius_scale = [s_l, s_r]`, `sim-plant/src/wheels.rs`): tyre k
+is a sphere of rolling radius r·s_k, and the chassis frame sits at the mean of the two
+wheel-centre heights h = r (s_l + s_r)/2 (each wheel body r·s_k − h above it, the caster a
+sphere of radius h), so that the chassis stands level and its origin stays the axle midpoint
+at the height of the wheel centres. The wheels' masses and inertias are unchanged (the Rust
+plant keeps I_w too).
 """
 
 from __future__ import annotations
@@ -51,21 +58,29 @@ def _vec(v: tuple[float, ...] | list[float]) -> str:
     return " ".join(repr(float(x)) for x in v)
 
 
-def mjcf(p: RobotParams, torque_limit: float | None, c: ContactSettings = CONTACT) -> str:
-    """The MJCF text of the robot on a flat floor."""
+def wheel_radii(p: RobotParams, radius_scale: tuple[float, float]) -> tuple[float, float]:
+    """The true rolling radii [left, right] r·s_k [m]."""
+    return (p.r * radius_scale[0], p.r * radius_scale[1])
+
+
+def mjcf(p: RobotParams, torque_limit: float | None, c: ContactSettings = CONTACT,
+         radius_scale: tuple[float, float] = (1.0, 1.0)) -> str:
+    """The MJCF text of the robot on a flat floor, its wheels rolling on r·s_k."""
     i_m = max(p.i_m, p.i_w / 2)
+    radii = wheel_radii(p, radius_scale)
+    h = 0.5 * (radii[0] + radii[1])  # chassis frame height: the axle midpoint
     # Chassis about its own centre: yaw I_c, roll/pitch those of a plate (I_xx + I_yy ≥ I_zz).
     ic = (0.55 * p.i_c, 0.55 * p.i_c, p.i_c)
     ctrl = (f'ctrllimited="true" ctrlrange="{-torque_limit!r} {torque_limit!r}"'
             if torque_limit is not None else 'ctrllimited="false"')
     soft = f'solref="{_vec(c.solref)}" solimp="{_vec(c.solimp)}" margin="{c.margin!r}"'
     wheels = ""
-    for side, y in (("left", p.b), ("right", -p.b)):
+    for side, y, rho in (("left", p.b, radii[0]), ("right", -p.b, radii[1])):
         wheels += f"""
-      <body name="wheel_{side}" pos="0 {y!r} 0">
+      <body name="wheel_{side}" pos="0 {y!r} {rho - h!r}">
         <joint name="hinge_{side}" type="hinge" axis="0 1 0" damping="0" armature="0"/>
         <inertial pos="0 0 0" mass="{p.m_o!r}" diaginertia="{i_m!r} {p.i_w!r} {i_m!r}"/>
-        <geom name="tyre_{side}" type="sphere" size="{p.r!r}" contype="0" conaffinity="0"/>
+        <geom name="tyre_{side}" type="sphere" size="{rho!r}" contype="0" conaffinity="0"/>
       </body>"""
     return f"""<mujoco model="wmr-paper-robot">
   <compiler angle="radian" inertiafromgeom="false"/>
@@ -73,10 +88,10 @@ def mjcf(p: RobotParams, torque_limit: float | None, c: ContactSettings = CONTAC
           impratio="{c.impratio!r}" gravity="0 0 {-GRAVITY!r}"/>
   <worldbody>
     <geom name="floor" type="plane" size="0 0 1" contype="0" conaffinity="0"/>
-    <body name="chassis" pos="0 0 {p.r!r}">
+    <body name="chassis" pos="0 0 {h!r}">
       <freejoint name="base"/>
       <inertial pos="{p.d!r} 0 0" mass="{p.m_c!r}" diaginertia="{_vec(ic)}"/>
-      <geom name="caster" type="sphere" size="{p.r!r}" pos="{CASTER_X!r} 0 0"
+      <geom name="caster" type="sphere" size="{h!r}" pos="{CASTER_X!r} 0 0"
             contype="0" conaffinity="0"/>{wheels}
     </body>
   </worldbody>
@@ -118,15 +133,16 @@ class Robot:
         self.model.pair_solreffriction[self.pairs[0], 0] = tau_l
         self.model.pair_solreffriction[self.pairs[1], 0] = tau_r
 
-    def calibrate_tyres(self, r: float) -> None:
+    def calibrate_tyres(self, radii: tuple[float, float]) -> None:
         """Sizes each tyre sphere so that its rolling radius (centre to contact point, which
-        MuJoCo puts midway between the surfaces) is r at the current contact distance."""
+        MuJoCo puts midway between the surfaces) is radii[k] [m] at the current contact
+        distance."""
         d = self.data
         for c in range(d.ncon):
             con = d.contact[c]
-            for g in self.tyres:
+            for g, rho in zip(self.tyres, radii):
                 if g in (con.geom1, con.geom2):
-                    self.model.geom_size[g, 0] = r - con.dist / 2
+                    self.model.geom_size[g, 0] = rho - con.dist / 2
 
     def wheel_mu(self) -> tuple[float, float]:
         """The sliding friction of each tyre's contact [1]."""
@@ -134,9 +150,10 @@ class Robot:
                 float(self.model.pair_friction[self.pairs[1], 0]))
 
 
-def build(p: RobotParams, torque_limit: float | None, c: ContactSettings = CONTACT) -> Robot:
+def build(p: RobotParams, torque_limit: float | None, c: ContactSettings = CONTACT,
+          radius_scale: tuple[float, float] = (1.0, 1.0)) -> Robot:
     """Compiles the model; the robot stands at the origin, heading +x, at rest."""
-    m = mujoco.MjModel.from_xml_string(mjcf(p, torque_limit, c))
+    m = mujoco.MjModel.from_xml_string(mjcf(p, torque_limit, c, radius_scale))
     d = mujoco.MjData(m)
     body = lambda n: mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, n)  # noqa: E731
     geom = lambda n: mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, n)  # noqa: E731

@@ -7,17 +7,26 @@ True slip per wheel, both signs, bounded (protocol v3, `wmr_model::slip_ratio`):
 η_k = v_k / r the ground-referred wheel speed (v_k the wheel centre's ground speed along the
 heading) and ω_k the wheel's spin, i_k = 1 − η/ω if |ω| ≥ |η| (traction), ω/η − 1 otherwise
 (a braking skid, −1 for a locked wheel), clamped to [−1, 1], 0 at standstill.
+
+The faults of a real base (`docs/sim-faults.md`) as in `wmr_sim::Simulation`: each period the
+plant builds the fresh measurement (sensors; the torque report, `faults.TorqueReport`; the
+jittered stamp) and hands it to the link (`faults.SampleLink`), which decides what reaches the
+controller: `Step.sent` (None when lost or not yet due), with its sequence number
+`Step.sent_k` = k − latency_periods. With `[plant.wheels] radius_scale` wheel k rolls on
+r·s_k: the true slip is relative to r·s_k (a pure radius error is zero slip), η stays v_k/r
+(nominal r) and the encoders read ω.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import mujoco
 import numpy as np
 
-from .model import CONTACT, ContactSettings, Robot, add_payload, build
+from .faults import SampleLink, TorqueReport
+from .model import CONTACT, ContactSettings, Robot, add_payload, build, wheel_radii
 from .scenario import PlantSpec
 from .sensors import Measurement, Sensors, TrueSignals
 from .trace import Trace, TraceRow
@@ -46,11 +55,16 @@ class Truth:
 
 @dataclass(frozen=True)
 class Step:
-    """One period's outputs: index, measurement, truth."""
+    """One period's outputs: index k, the fresh measurement (its `t_ns` the link's stamp),
+    truth (at the true instant k·dt), and what reaches the controller this period: `sent`
+    (None when the delivery is lost or, under latency N, in the first N periods) and its
+    sequence number `sent_k` (k − N, saturating at 0)."""
 
     k: int
     measurement: Measurement
     truth: Truth
+    sent: Measurement | None = None
+    sent_k: int = 0
 
 
 def slip_ratio(omega: float, eta: float) -> float:
@@ -71,10 +85,13 @@ class MujocoPlant:
     def __init__(self, spec: PlantSpec, contact: ContactSettings = CONTACT) -> None:
         self.spec = spec
         self.contact = contact
-        self.robot: Robot = build(spec.robot, spec.torque_limit, contact)
+        self.radii = wheel_radii(spec.robot, spec.radius_scale)  # true rolling radii [m]
+        self.robot: Robot = build(spec.robot, spec.torque_limit, contact, spec.radius_scale)
         self.substeps = max(1, round(spec.dt_s / contact.timestep))
         self.robot.model.opt.timestep = spec.dt_s / self.substeps
         self.sensors = Sensors(spec.sensors, spec.dt_s, spec.seed)
+        self.link = SampleLink(spec.link, spec.seed)
+        self.torque_report = TorqueReport(spec.report_torque, spec.torque_sigma, spec.seed)
         self.k = 0
         self.total = spec.steps()
         self.dt_ns = spec.dt_ns()
@@ -93,20 +110,20 @@ class MujocoPlant:
         """Settles the robot at rest (sizing the tyres on their contact, `calibrate_tyres`) at the initial pose, then gives it the initial speeds."""
         m, d, i = self.robot.model, self.robot.data, self.spec.initial
         q = [math.cos(i.theta / 2), 0.0, 0.0, math.sin(i.theta / 2)]
-        d.qpos[:7] = [i.x, i.y, self.spec.robot.r, *q]
+        d.qpos[:7] = [i.x, i.y, 0.5 * (self.radii[0] + self.radii[1]), *q]
         for calibrate in (True, False):
             for _ in range(round(SETTLE_S / m.opt.timestep)):
                 self._friction()
                 mujoco.mj_step(m, d)
             if calibrate:
-                self.robot.calibrate_tyres(self.spec.robot.r)
+                self.robot.calibrate_tyres(self.radii)
         d.qpos[0:2] = [i.x, i.y]
         d.qvel[:] = 0.0
         d.qvel[0:3] = [i.v * math.cos(i.theta), i.v * math.sin(i.theta), 0.0]
         d.qvel[3:6] = d.xmat[self.robot.chassis].reshape(3, 3).T @ np.array([0.0, 0.0, i.w])
-        r, b = self.spec.robot.r, self.spec.robot.b
+        b, (rl, rr) = self.spec.robot.b, self.radii
         ql, qr = self.robot.hinges_qvel
-        d.qvel[ql], d.qvel[qr] = (i.v - b * i.w) / r, (i.v + b * i.w) / r
+        d.qvel[ql], d.qvel[qr] = (i.v - b * i.w) / rl, (i.v + b * i.w) / rr
         d.time = 0.0
         mujoco.mj_forward(m, d)
 
@@ -117,10 +134,9 @@ class MujocoPlant:
         sliding one a reference acceleration capped at A, so no lift-off)."""
         d, f, c = self.robot.data, self.spec.floor, self.contact
         mu, tau_f = [], []
-        for w in self.robot.wheels:
+        for w, rho in zip(self.robot.wheels, self.radii):
             mu.append(f.mu_at(d.xpos[w][0], d.xpos[w][1]))
             ang, lin = self._velocity(w)
-            rho = self.spec.robot.r
             slide = math.hypot(lin[0] - ang[1] * rho, lin[1] + ang[0] * rho)
             tau_f.append(max(c.solreffriction[0], 2.0 * slide / c.slide_accel))
         self.robot.set_wheel_mu(*mu)
@@ -150,21 +166,26 @@ class MujocoPlant:
         ang, lin = self._velocity(rb.chassis)
         omega = tuple(float(d.qvel[a]) for a in rb.hinges_qvel)
         eta = tuple(float(self._velocity(w)[1] @ (c, s, 0.0)) / p.r for w in rb.wheels)
+        sc = self.spec.radius_scale  # slip relative to the true radius r·s_k: η_k/s_k
         mu = rb.wheel_mu()
         return Truth(
             t_ns=self.k * self.dt_ns, x=float(d.xpos[rb.chassis][0]), y=float(d.xpos[rb.chassis][1]),
             theta=self._theta, v=float(lin @ (c, s, 0.0)), w=float(ang[2]),
             v_lat=float(lin @ (-s, c, 0.0)), omega=omega,  # type: ignore[arg-type]
             eta=eta,  # type: ignore[arg-type]
-            slip=(slip_ratio(omega[0], eta[0]), slip_ratio(omega[1], eta[1])),
+            slip=(slip_ratio(omega[0], eta[0] / sc[0]), slip_ratio(omega[1], eta[1] / sc[1])),
             mu=mu, tau_prev=self._last_tau)  # type: ignore[arg-type]
 
     def sample(self) -> Step:
-        """Outputs of the current period (the same values until `apply`)."""
+        """Outputs of the current period (the same values until `apply`: the noise, the torque
+        report and the link advance once per period)."""
         if self._pending is None:
             t = self.truth()
             m = self.sensors.measure(self.k, TrueSignals(t.omega, t.w, (t.x, t.y), t.theta, t.v))
-            self._pending = Step(self.k, m, t)
+            m = self.torque_report.fill(self._last_tau, m)
+            m = replace(m, t_ns=self.link.stamp(t.t_ns))
+            self._pending = Step(self.k, m, t, self.link.deliver(m),
+                                 max(0, self.k - self.spec.link.latency_periods))
         return self._pending
 
     # Stepping -------------------------------------------------------------------------------

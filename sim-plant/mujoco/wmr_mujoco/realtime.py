@@ -6,7 +6,11 @@ its period and holds the newest valid answer, within the limits a base must keep
 - a `WatchdogStop` or `ShutdownStop` sets zero torque at once;
 - with no applied answer for `command_timeout_s`, the torque goes to zero.
 
-Per period k: publish sample k, sleep to the end of the period, take what arrived, apply.
+Per period k: publish what the plant's link delivers (`Step.sent`, `[plant.link]`: the sample
+of period k − latency_periods under its own seq `Step.sent_k`; nothing when it is lost or not
+yet due), sleep to the end of the period, take what arrived, apply. Answer statistics count
+the samples actually published: late when the answer arrives after the end of the period the
+sample was published in, missing when none arrives.
 """
 
 from __future__ import annotations
@@ -70,14 +74,16 @@ def run(plant: MujocoPlant, link: PlantLink, opts: RealtimeOptions,
     """Runs the plant to its end on the wall clock."""
     period = plant.spec.dt_s
     total = plant.total
-    sent_at: list[float | None] = [None] * total
+    # Per sample seq: when it was published and in which period.
+    sent_at: list[tuple[float, int] | None] = [None] * total
     arrived_at: list[float | None] = [None] * total
+    newest_sent: int | None = None
     jitter: list[float] = []
     stats = LoopStats(clock="realtime")
     hold = Hold(opts)
     start = time.perf_counter()
 
-    def drain(newest: int | None) -> None:
+    def drain(take: bool) -> None:
         while True:
             try:
                 a = link.torques.get_nowait()
@@ -86,13 +92,20 @@ def run(plant: MujocoPlant, link: PlantLink, opts: RealtimeOptions,
             j = a.cmd.seq
             if a.cmd.kind is CommandKind.Answer and j < total and arrived_at[j] is None:
                 arrived_at[j] = a.at
-            if newest is not None:
-                hold.take(a.cmd, newest, a.at)
+            if not take:
+                continue
+            if newest_sent is not None:
+                hold.take(a.cmd, newest_sent, a.at)
+            elif a.cmd.kind is not CommandKind.Answer:
+                hold.take(a.cmd, 0, a.at)  # nothing sent yet: no answer is ours, a stop stops
 
     while not plant.is_done():
         step = plant.sample()
         k = step.k
-        sent_at[k] = link.publish_step(sensor_sample(step), plant_truth(step))
+        s = sensor_sample(step)
+        if s is not None:
+            sent_at[s.seq] = (link.publish_step(s, plant_truth(step)), k)
+            newest_sent = s.seq
         deadline = start + period * (k + 1)
         now = time.perf_counter()
         if deadline > now:
@@ -101,18 +114,22 @@ def run(plant: MujocoPlant, link: PlantLink, opts: RealtimeOptions,
         jitter.append(late_by)
         if late_by >= period:
             stats.overruns += 1
-        drain(k)
+        drain(True)
         tau = hold.torque(time.perf_counter())
         if tau == (0.0, 0.0):
             stats.stopped_periods += 1
         plant.apply(tau)
         progress(plant)
     time.sleep(0.05)
-    drain(None)
+    drain(False)
     rtt = []
-    for k in range(total):
-        sent, at = sent_at[k], arrived_at[k]
-        if sent is None or at is None:
+    published = 0
+    for j in range(total):
+        if sent_at[j] is None:
+            continue
+        (sent, k), at = sent_at[j], arrived_at[j]  # type: ignore[misc]
+        published += 1
+        if at is None:
             stats.missing += 1
             continue
         rtt.append(at - sent)
@@ -124,6 +141,6 @@ def run(plant: MujocoPlant, link: PlantLink, opts: RealtimeOptions,
     stats.steps_per_s = plant.k / (time.perf_counter() - start)
     stats.rtt = percentiles(rtt)
     stats.wake_jitter = percentiles(jitter)
-    stats.deadline_miss_ratio = (stats.late + stats.missing) / max(1, total)
+    stats.deadline_miss_ratio = (stats.late + stats.missing) / max(1, published)
     stats.rejected = link.rejected
     return stats

@@ -1,9 +1,11 @@
 """The `[plant]` table of a scenario file, as the MuJoCo plant reads it.
 
 Same file and keys as the Rust `wmr-plant` (`sim-plant/src/spec.rs`): `duration_s`, `dt_s`,
-`seed`, `[plant.initial]`, `[plant.sensors]`, `[plant.actuator]`, `[plant.robot]` or
-`robot_file`, plus `[plant.floor]` (μ everywhere, rectangular patches on top) and
-`[plant.payload]`. `[plant.tyre]` and `[plant.disturbance]` are accepted and ignored (the
+`seed`, `[plant.initial]`, `[plant.sensors]`, `[plant.actuator]` (`torque_limit`,
+`report_torque`, `torque_sigma`), `[plant.link]` (loss bursts, stamp jitter, latency),
+`[plant.wheels]` (`radius_scale`), `[plant.robot]` or `robot_file`, plus `[plant.floor]` (μ
+everywhere, rectangular patches on top) and `[plant.payload]`. The fault keys have the
+meaning, ranges and defaults (off) of the Rust plant (`docs/sim-faults.md`). `[plant.tyre]` and `[plant.disturbance]` are accepted and ignored (the
 floor makes the traction; no disturbance torque is applied). A `[plant.slip]` schedule is
 refused: on this plant slip must emerge from the floor. Other top-level tables (`[planner]`,
 `[controller]`, ...) belong to the other systems.
@@ -83,6 +85,25 @@ class Payload:
     i_kg_m2: float = 0.0
 
 
+MAX_LATENCY_PERIODS = 10_000  # link.latency_periods ≤ this (sim-plant/src/link.rs)
+MAX_BURST = 1_000_000  # link.burst_max ≤ this [periods]
+
+
+@dataclass(frozen=True)
+class LinkSpec:
+    """`[plant.link]`: what the wire does to the samples (`sim-plant/src/link.rs`); every
+    default means "no fault"."""
+
+    loss_prob: float = 0.0  # probability per period that a loss burst starts, in [0, 1)
+    burst_max: int = 1  # a burst loses U{1..burst_max} consecutive deliveries
+    jitter_s: float = 0.0  # stamp error bound [s], in [0, dt_s)
+    latency_periods: int = 0  # the controller receives the sample of period k − N at k
+
+    def is_ideal(self) -> bool:
+        """True when the link does nothing to the samples."""
+        return self.loss_prob == 0.0 and self.jitter_s == 0.0 and self.latency_periods == 0
+
+
 @dataclass(frozen=True)
 class PlantSpec:
     """Everything the MuJoCo plant needs of a scenario."""
@@ -95,6 +116,10 @@ class PlantSpec:
     initial: Initial = field(default_factory=Initial)
     sensors: SensorSpec = field(default_factory=SensorSpec)
     torque_limit: float | None = None
+    report_torque: bool = False  # the sample carries the torque applied over the last period
+    torque_sigma: float = 0.0  # Gaussian σ of that report [N·m]
+    link: LinkSpec = field(default_factory=LinkSpec)
+    radius_scale: tuple[float, float] = (1.0, 1.0)  # true rolling radius over r, [left, right]
     floor: Floor = field(default_factory=Floor)
     payload: Payload | None = None
 
@@ -114,7 +139,63 @@ class PlantSpec:
 
 
 _KNOWN = {"duration_s", "dt_s", "seed", "plant_substeps", "robot", "robot_file", "initial",
-          "sensors", "actuator", "floor", "payload", "tyre", "disturbance", "slip"}
+          "sensors", "actuator", "link", "wheels", "floor", "payload", "tyre", "disturbance",
+          "slip"}
+
+
+def _sub(plant: dict[str, Any], name: str, keys: set[str]) -> dict[str, Any]:
+    """The sub-table `[plant.<name>]` (empty if absent), refusing keys not in `keys`."""
+    raw = plant.get(name, {})
+    if not isinstance(raw, dict):
+        raise ScenarioError(f"[plant.{name}] must be a table, got {raw!r}")
+    unknown = set(raw) - keys
+    if unknown:
+        raise ScenarioError(f"[plant.{name}]: unknown keys {sorted(unknown)}")
+    return raw
+
+
+def _number(raw: dict[str, Any], key: str, default: float, where: str) -> float:
+    v = raw.get(key, default)
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise ScenarioError(f"{where}.{key} must be a number, got {v!r}")
+    return float(v)
+
+
+def _integer(raw: dict[str, Any], key: str, default: int, where: str) -> int:
+    v = raw.get(key, default)
+    if isinstance(v, bool) or not isinstance(v, int):
+        raise ScenarioError(f"{where}.{key} must be an integer, got {v!r}")
+    return v
+
+
+def _link(plant: dict[str, Any], dt_s: float) -> LinkSpec:
+    """`[plant.link]`, with the ranges of `LinkSpec::validate` (sim-plant/src/link.rs)."""
+    raw = _sub(plant, "link", {"loss_prob", "burst_max", "jitter_s", "latency_periods"})
+    spec = LinkSpec(_number(raw, "loss_prob", 0.0, "link"), _integer(raw, "burst_max", 1, "link"),
+                    _number(raw, "jitter_s", 0.0, "link"),
+                    _integer(raw, "latency_periods", 0, "link"))
+    if not (math.isfinite(spec.loss_prob) and 0.0 <= spec.loss_prob < 1.0):
+        raise ScenarioError(f"link.loss_prob must be in [0, 1), got {spec.loss_prob}")
+    if not 1 <= spec.burst_max <= MAX_BURST:
+        raise ScenarioError(f"link.burst_max must be in 1..={MAX_BURST} periods, got {spec.burst_max}")
+    if not (math.isfinite(spec.jitter_s) and 0.0 <= spec.jitter_s < dt_s):
+        raise ScenarioError(f"link.jitter_s must be in [0, dt_s = {dt_s}) s, got {spec.jitter_s}")
+    if not 0 <= spec.latency_periods <= MAX_LATENCY_PERIODS:
+        raise ScenarioError(f"link.latency_periods must be in 0..={MAX_LATENCY_PERIODS}, "
+                            f"got {spec.latency_periods}")
+    return spec
+
+
+def _radius_scale(plant: dict[str, Any]) -> tuple[float, float]:
+    """`[plant.wheels] radius_scale = [l, r]`, each in [0.5, 2] (sim-plant/src/wheels.rs)."""
+    raw = _sub(plant, "wheels", {"radius_scale"}).get("radius_scale", [1.0, 1.0])
+    if not (isinstance(raw, list) and len(raw) == 2
+            and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in raw)):
+        raise ScenarioError(f"wheels.radius_scale must be [left, right], got {raw!r}")
+    for side, s in zip(("left", "right"), raw):
+        if not (math.isfinite(s) and 0.5 <= s <= 2.0):
+            raise ScenarioError(f"wheels.radius_scale ({side}) must be in [0.5, 2], got {s}")
+    return float(raw[0]), float(raw[1])
 
 
 def _table(cls: type, raw: dict[str, Any], where: str) -> Any:
@@ -198,26 +279,40 @@ def plant_spec(doc: dict[str, Any], name: str, base: Path) -> PlantSpec:
     if plant.get("slip"):
         raise ScenarioError("[plant.slip] prescribes slip ratios; the MuJoCo plant refuses it: "
                             "slip must emerge from the floor ([plant.floor] friction patches)")
-    actuator = plant.get("actuator", {})
-    if set(actuator) - {"torque_limit"}:
-        raise ScenarioError(f"[plant.actuator]: unknown keys {sorted(set(actuator) - {'torque_limit'})}")
+    actuator = _sub(plant, "actuator", {"torque_limit", "report_torque", "torque_sigma"})
     limit = actuator.get("torque_limit")
     if limit is not None and not (math.isfinite(float(limit)) and float(limit) > 0):
         raise ScenarioError("actuator.torque_limit must be > 0")
+    report = actuator.get("report_torque", False)
+    if not isinstance(report, bool):
+        raise ScenarioError(f"actuator.report_torque must be true or false, got {report!r}")
+    sigma = _number(actuator, "torque_sigma", 0.0, "actuator")
+    if not (math.isfinite(sigma) and sigma >= 0):
+        raise ScenarioError(f"actuator.torque_sigma must be finite and ≥ 0 N·m, got {sigma}")
+    if sigma > 0 and not report:
+        raise ScenarioError("actuator.torque_sigma needs actuator.report_torque = true")
+    dt_s = float(plant.get("dt_s", 1e-3))
+    if not (math.isfinite(dt_s) and 0 < dt_s <= 0.1):
+        raise ScenarioError("dt_s must be in (0, 0.1]")
+    seed = int(plant.get("seed", 1))
+    if not 0 <= seed < 2**64:
+        raise ScenarioError(f"seed must be in [0, 2^64), got {seed}")
     spec = PlantSpec(
         name=name,
         duration_s=float(plant.get("duration_s", 20.0)),
-        dt_s=float(plant.get("dt_s", 1e-3)),
-        seed=int(plant.get("seed", 1)),
+        dt_s=dt_s,
+        seed=seed,
         robot=_robot(plant, base),
         initial=_table(Initial, plant.get("initial", {}), "[plant.initial]"),
         sensors=_sensors(plant.get("sensors", {})),
         torque_limit=None if limit is None else float(limit),
+        report_torque=report,
+        torque_sigma=sigma,
+        link=_link(plant, dt_s),
+        radius_scale=_radius_scale(plant),
         floor=_floor(plant.get("floor", {})),
         payload=_payload(plant["payload"]) if "payload" in plant else None,
     )
-    if not (math.isfinite(spec.dt_s) and 0 < spec.dt_s <= 0.1):
-        raise ScenarioError("dt_s must be in (0, 0.1]")
     if not (math.isfinite(spec.duration_s) and spec.duration_s > 0 and spec.duration_s / spec.dt_s < 1e8):
         raise ScenarioError("duration_s must be > 0 and < 1e8 steps")
     return spec

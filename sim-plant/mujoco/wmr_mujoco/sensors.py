@@ -77,7 +77,9 @@ class TrueSignals:
 
 @dataclass(frozen=True)
 class Measurement:
-    """What the base sends (a field whose bit is clear is 0)."""
+    """What the base sends (a field whose bit is clear is 0): the sensors', then the torque
+    report (`faults.TorqueReport`) and the stamp `t_ns` (`faults.SampleLink.stamp`) that the
+    plant fills in."""
 
     omega_l: float
     omega_r: float
@@ -87,6 +89,9 @@ class Measurement:
     theta: float
     v: float
     valid: int
+    tau_meas_l: float = 0.0
+    tau_meas_r: float = 0.0
+    t_ns: int = 0
 
 
 class Sensors:

@@ -16,16 +16,20 @@ MAX_TORQUE = 10000.0  # limits.max_torque [N·m]
 SATURATION_BITS = 0b11  # saturation::LEFT | RIGHT; the other bits are reserved
 
 
-def sensor_sample(step: Step) -> SensorSample:
-    """The sensor sample of one period (no measured torque: its bit stays clear)."""
-    m = step.measurement
-    return SensorSample(seq=step.k, t_ns=step.truth.t_ns, omega_l=m.omega_l, omega_r=m.omega_r,
+def sensor_sample(step: Step) -> SensorSample | None:
+    """The sensor sample that reaches the controller in one period (`Step.sent`, under its own
+    sequence number `Step.sent_k` and stamp), or None when the link delivers nothing. The
+    measured torque and its valid bit are set only under `[plant.actuator] report_torque`."""
+    m = step.sent
+    if m is None:
+        return None
+    return SensorSample(seq=step.sent_k, t_ns=m.t_ns, omega_l=m.omega_l, omega_r=m.omega_r,
                         yaw_rate=m.yaw_rate, x=m.x, y=m.y, theta=m.theta, v=m.v,
-                        tau_meas_l=0.0, tau_meas_r=0.0, valid=m.valid)
+                        tau_meas_l=m.tau_meas_l, tau_meas_r=m.tau_meas_r, valid=m.valid)
 
 
 def plant_truth(step: Step) -> PlantTruth:
-    """The truth of one period (no disturbance torque: τ_d = 0)."""
+    """The truth of one period, at its true instant k·dt (no disturbance torque: τ_d = 0)."""
     t = step.truth
     return PlantTruth(seq=step.k, t_ns=t.t_ns, x=t.x, y=t.y, theta=t.theta, v=t.v, w=t.w,
                       i_l=t.slip[0], i_r=t.slip[1], tau_d_l=0.0, tau_d_r=0.0,
