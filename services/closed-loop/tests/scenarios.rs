@@ -42,6 +42,9 @@ fn every_scenario_loads() {
         "lemniscate-slip-lab",
         "lemniscate-heavy-lab",
         "circle-slip-clip-untold",
+        "circle-slip-base-faults",
+        "waypoints-slip-lab",
+        "calibration-wheels-lab",
     ] {
         assert!(names.iter().any(|m| m == n), "missing {n}");
     }
