@@ -272,8 +272,8 @@ impl RobotLoop {
         // Shorter gaps are lost samples, which the controller bridges (a burst of 4 plus stamp
         // jitter is more than the 5-period watchdog: resetting there cost 1–2 mm on MuJoCo).
         if let Some(last) = self.last_sample {
-            let jumped = sample.t_ns <= last.t_ns
-                || sample.t_ns - last.t_ns > self.jump_plant_ns.max(1);
+            let jumped =
+                sample.t_ns <= last.t_ns || sample.t_ns - last.t_ns > self.jump_plant_ns.max(1);
             if jumped {
                 tracing::info!(robot = %self.robot, "sensor clock jumped; controller state reset");
                 self.controller.reset();
