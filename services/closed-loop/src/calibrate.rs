@@ -395,7 +395,7 @@ pub fn run_live(
 ) -> Result<LiveRun, String> {
     use std::time::Duration;
     use wmr_link::{open_session, publisher, Role, Stream};
-    use wmr_protocol::{decode, encode_into, keys, ReferenceSample, SensorSample};
+    use wmr_protocol::{decode, encode_into, keys, SensorSample};
     use zenoh::Wait;
 
     drive.validate()?;
@@ -538,17 +538,13 @@ pub fn run_live(
             let Some((o, refs)) = &origin else { continue };
             while next_k < refs.len() && o + refs[next_k].t_ns <= m.t_ns + horizon_ns {
                 let r = refs[next_k];
-                let msg = ReferenceSample {
-                    seq: next_k as u64,
-                    t_ns: o + r.t_ns,
-                    x_r: r.x_r,
-                    y_r: r.y_r,
-                    theta_r: r.theta_r,
-                    v_r: r.v_r,
-                    w_r: r.w_r,
-                    v_r_dot: r.v_r_dot,
-                    w_r_dot: r.w_r_dot,
-                };
+                let msg = wmr_planner::wire::reference_sample(
+                    next_k as u64,
+                    &wmr_model::Reference {
+                        t_ns: o + r.t_ns,
+                        ..r
+                    },
+                );
                 encode_into(&msg, &mut buf);
                 refs_pub.put(&buf[..]).wait().map_err(|e| e.to_string())?;
                 next_k += 1;

@@ -6,6 +6,7 @@
 //! - [`planner`]: [`PlannerSpec`] (the `[planner]` table of a scenario) and [`Planner`], which
 //!   turns robot time into [`wmr_model::Reference`]s on a fixed grid, published a horizon
 //!   ahead so that the controller always holds the reference of the sample it steps;
+//! - [`wire`]: a reference as the protocol's `ReferenceSample`;
 //! - the `wmr-planner` binary puts a planner on the wire (see its module doc).
 
 // Units are written in brackets in doc comments ([m], [rad/s]); they are not intra-doc links.
@@ -13,6 +14,7 @@
 
 pub mod path;
 pub mod planner;
+pub mod wire;
 
 pub use path::Path;
 pub use planner::{Planner, PlannerSpec, SpecError, Start};

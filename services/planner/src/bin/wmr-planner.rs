@@ -22,7 +22,7 @@ use clap::Parser;
 use tokio::sync::watch;
 use wmr_link::{open_session, publisher, Role, Stream, ZenohArgs};
 use wmr_planner::{Planner, PlannerSpec};
-use wmr_protocol::{decode, encode_into, keys, ControllerStatus, ReferenceSample};
+use wmr_protocol::{decode, encode_into, keys, ControllerStatus};
 use zenoh::Wait;
 
 #[derive(Debug, Parser)]
@@ -100,18 +100,7 @@ async fn run(args: Args) -> Result<(), String> {
     let mut buf = Vec::with_capacity(128);
     let mut publish = |due: &[(u64, wmr_model::Reference)]| -> Result<(), String> {
         for (seq, r) in due {
-            let msg = ReferenceSample {
-                seq: *seq,
-                t_ns: r.t_ns,
-                x_r: r.x_r,
-                y_r: r.y_r,
-                theta_r: r.theta_r,
-                v_r: r.v_r,
-                w_r: r.w_r,
-                v_r_dot: r.v_r_dot,
-                w_r_dot: r.w_r_dot,
-            };
-            encode_into(&msg, &mut buf);
+            encode_into(&wmr_planner::wire::reference_sample(*seq, r), &mut buf);
             publisher.put(&buf[..]).wait().map_err(|e| e.to_string())?;
         }
         Ok(())
