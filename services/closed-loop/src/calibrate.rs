@@ -363,23 +363,6 @@ pub struct LiveRun {
     pub origin_ns: u64,
 }
 
-/// The controller's input of a sensor sample (as the controller service converts it).
-fn measurement_of(s: &wmr_protocol::SensorSample) -> wmr_model::Measurement {
-    wmr_model::Measurement {
-        t_ns: s.t_ns,
-        omega_l: s.omega_l,
-        omega_r: s.omega_r,
-        yaw_rate: s.yaw_rate,
-        x: s.x,
-        y: s.y,
-        theta: s.theta,
-        v: s.v,
-        tau_meas_l: s.tau_meas_l,
-        tau_meas_r: s.tau_meas_r,
-        valid: s.valid,
-    }
-}
-
 /// Drive a live robot through the calibration drive: ask its controller service for the
 /// nominal robot (`wmr/<robot>/config`), subscribe to `wmr/<robot>/sensors`, publish the
 /// drive on `wmr/<robot>/reference` as `wmr-planner` does (a grid of `period_s` on the robot's
@@ -514,7 +497,7 @@ pub fn run_live(
                     ))
                 }
             };
-            let m = measurement_of(&s);
+            let m = wmr_controller::wire::measurement(&s);
             cal.push(&m);
             let pose = wmr_model::measured::POSITION | wmr_model::measured::HEADING;
             if origin.is_none() && m.valid & pose == pose {
