@@ -239,7 +239,7 @@ def live_run(tmp_path_factory):
         children.start("wmr-controller", [CONTROLLER, "--config", config, "--zenoh-listen", endpoint], env=env)
         with zenoh.open(zenoh_config([endpoint], None)) as session:
             # The controller first, so that the dashboard's session connects to it at once.
-            _wait_alive(session, keys.alive(ROBOT, "controller"), children, "wmr-controller")
+            _wait_alive(session, keys.alive(ROBOT, "controller/*"), children, "wmr-controller")
             rrd, dash_log = tmp / "live.rrd", open(tmp / "wmr-dashboard.log", "w")
             children.files.append(dash_log)
             dash = children.start(

@@ -22,15 +22,16 @@ def subscription(robot: str | None) -> str:
 
 
 def alive(robot: str, who: str) -> str:
-    """Key of one liveliness token: `wmr/<robot>/alive/<who>` (`controller`: while it serves
-    the robot; `planner`: once its first horizon of references is out)."""
+    """Key of one liveliness token: `wmr/<robot>/alive/<who>` (`planner`: once its first horizon
+    of references is out; `controller/<id>`: while controller `id` serves the robot,
+    `controller/*` for any)."""
     return f"{PREFIX}/{check_robot_id(robot)}/alive/{who}"
 
 
 def liveliness(robot: str | None) -> str:
-    """Key expression of every liveliness token of a robot (controller, planner):
-    `wmr/<robot|*>/alive/*`."""
-    return f"{PREFIX}/{'*' if robot is None else check_robot_id(robot)}/alive/*"
+    """Key expression of every liveliness token of a robot (controllers, planner):
+    `wmr/<robot|*>/alive/**`."""
+    return f"{PREFIX}/{'*' if robot is None else check_robot_id(robot)}/alive/**"
 
 
 def split(key: str) -> tuple[str, str] | None:

@@ -101,7 +101,7 @@ class LiveDashboard:
             split = keys.split(key)
             if split:
                 lg = self._logger(split[0])
-                who = split[1].rsplit("/", 1)[-1]  # controller, planner
+                who = split[1].split("/")[1]  # alive/controller/<id>, alive/planner
                 lg.event(lg.last_t_ns, f"{who} {'alive' if alive else 'gone'} ({key})",
                          "INFO" if alive else "WARN")
         return n

@@ -29,7 +29,8 @@ pub enum RejectReason {
     OutOfRange,
     /// A reserved bit set (header flags byte or a bitmask field).
     ReservedBits,
-    /// Sequence number did not move forward.
+    /// Sequence number or time did not move forward within the stream's window, or the
+    /// message is stale (a backlog sample, an old reference).
     StaleSequence,
 }
 
@@ -77,7 +78,10 @@ impl From<&ValidationError> for RejectReason {
                 RejectReason::OutOfRange
             }
             ValidationError::ReservedBits { .. } => RejectReason::ReservedBits,
-            ValidationError::SequenceNotForward { .. } => RejectReason::StaleSequence,
+            ValidationError::SequenceOutOfWindow { .. } | ValidationError::Stale { .. } => {
+                RejectReason::StaleSequence
+            }
+            ValidationError::FromTheFuture { .. } => RejectReason::OutOfRange,
         }
     }
 }

@@ -8,7 +8,7 @@
 //! | `wmr/<robot>/slip`               | [`SlipEstimate`]   | controller           |
 //! | `wmr/<robot>/status`             | [`ControllerStatus`]| controller          |
 //! | `wmr/<robot>/truth`              | [`PlantTruth`]     | simulator only       |
-//! | `wmr/<robot>/alive/controller`   | liveliness token   | controller           |
+//! | `wmr/<robot>/alive/controller/<id>` | liveliness token | controller (its instance id) |
 //! | `wmr/<robot>/config`             | queryable, JSON    | controller           |
 //!
 //! [`SensorSample`]: crate::SensorSample
@@ -71,9 +71,22 @@ pub fn status(robot: &str) -> String {
 pub fn truth(robot: &str) -> String {
     key(robot, "truth")
 }
-/// Liveliness token the controller declares while it serves `robot`.
-pub fn controller_alive(robot: &str) -> String {
-    key(robot, "alive/controller")
+/// Liveliness token the controller instance `id` (its Zenoh session id) declares while it
+/// serves `robot`. A base binds to the one controller whose token it sees, and accepts
+/// commands only with that id attached ([`controller_id_of`], `protocol/README.md`).
+pub fn controller_alive(robot: &str, id: &str) -> String {
+    key(robot, &format!("alive/controller/{id}"))
+}
+/// Every controller's liveliness token for `robot` (`wmr/<robot>/alive/controller/*`).
+pub fn controllers_alive(robot: &str) -> String {
+    key(robot, "alive/controller/*")
+}
+/// The controller instance id of a token key `wmr/<robot>/alive/controller/<id>`.
+pub fn controller_id_of(token_key: &str) -> Option<&str> {
+    let rest = token_key.strip_prefix(PREFIX)?.strip_prefix('/')?;
+    let (_, rest) = rest.split_once('/')?;
+    let id = rest.strip_prefix("alive/controller/")?;
+    (!id.is_empty() && !id.contains('/')).then_some(id)
 }
 /// Liveliness token the planner declares once its first horizon of references is out.
 pub fn planner_alive(robot: &str) -> String {
@@ -106,7 +119,16 @@ mod tests {
     #[test]
     fn keys_have_the_documented_shape() {
         assert_eq!(sensors("r1"), "wmr/r1/sensors");
-        assert_eq!(controller_alive("r1"), "wmr/r1/alive/controller");
+        assert_eq!(
+            controller_alive("r1", "ab12"),
+            "wmr/r1/alive/controller/ab12"
+        );
+        assert_eq!(
+            controller_id_of("wmr/r1/alive/controller/ab12"),
+            Some("ab12")
+        );
+        assert_eq!(controller_id_of("wmr/r1/alive/controller"), None);
+        assert_eq!(controller_id_of("wmr/r1/alive/planner"), None);
         assert_eq!(robot_of("wmr/r1/torque"), Some("r1"));
         assert_eq!(robot_of("other/r1/torque"), None);
     }

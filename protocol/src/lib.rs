@@ -8,7 +8,8 @@
 //! - [`keys`]: the key expressions, as functions of a robot id;
 //! - [`codec`]: the one place that turns messages into bytes and back (header + bincode 1.3);
 //! - [`validate`]: reserved bits, finite numbers, physical ranges, consistent torque commands,
-//!   forward-moving sequence numbers;
+//!   the limits a base checks commands against;
+//! - [`stream_guard`]: sequence and time windows that one forged packet cannot defeat;
 //! - [`counters`]: accepted / duplicate / rejected message counters, one per reject reason.
 //!
 //! `protocol/README.md` is the byte-level specification of the same thing.
@@ -17,9 +18,11 @@ pub mod codec;
 pub mod counters;
 pub mod keys;
 pub mod messages;
+pub mod stream_guard;
 pub mod validate;
 
 pub use codec::{decode, encode, encode_into, peek_header, DecodeError, Header, HEADER_LEN};
 pub use counters::RejectReason;
 pub use messages::*;
-pub use validate::{Limits, SequenceGuard, ValidationError};
+pub use stream_guard::{Accepted, StreamGuard, Window};
+pub use validate::{Limits, ValidationError};

@@ -3,7 +3,7 @@
 //!
 //! Decoding tells whether bytes are a message; validation tells whether the message makes
 //! physical sense. Both must pass before anything reaches the control law (controller side:
-//! [`Limits::check_sensor`], [`Limits::check_reference`], [`SequenceGuard`]) or a motor (base
+//! [`Limits::check_sensor`], [`Limits::check_reference`], [`crate::StreamGuard`]) or a motor (base
 //! side: [`Limits::check_command`]).
 //!
 //! One file (~500 lines, a third of it tests) on purpose: every acceptance rule of the wire in
@@ -89,13 +89,43 @@ pub enum ValidationError {
         /// What is contradictory.
         detail: &'static str,
     },
-    /// The sequence number did not move forward.
-    #[error("sequence {got} does not follow {last}")]
-    SequenceNotForward {
+    /// The message does not move its stream forward by a plausible amount
+    /// ([`crate::stream_guard`]): a repeat, a reordered message, or a jump in `seq` or `t_ns`.
+    #[error("seq {seq} / t_ns {t_ns} does not follow seq {last_seq} / t_ns {last_t_ns} within the stream's window")]
+    SequenceOutOfWindow {
         /// Last accepted sequence number.
-        last: u64,
+        last_seq: u64,
+        /// Last accepted time [ns].
+        last_t_ns: u64,
         /// Sequence number received.
-        got: u64,
+        seq: u64,
+        /// Time received [ns].
+        t_ns: u64,
+    },
+    /// A message stamped too far ahead of the robot's clock to be genuine.
+    #[error(
+        "field {field} = {t_ns} ns is {ahead_ns} ns ahead of the robot's clock (at most {max_ns})"
+    )]
+    FromTheFuture {
+        /// Field name.
+        field: &'static str,
+        /// Its value [ns].
+        t_ns: u64,
+        /// How far ahead [ns].
+        ahead_ns: u64,
+        /// The plausibility bound [ns].
+        max_ns: u64,
+    },
+    /// A message older than its stream's age bound (a stale reference, a sample from a
+    /// backlog).
+    #[error("{what} is {age_ns} ns old (at most {max_ns})")]
+    Stale {
+        /// What was stale.
+        what: &'static str,
+        /// Its age [ns].
+        age_ns: u64,
+        /// The bound [ns].
+        max_ns: u64,
     },
 }
 
@@ -239,55 +269,6 @@ impl Limits {
         check("v_r_dot", r.v_r_dot, self.max_acceleration)?;
         check("w_r_dot", r.w_r_dot, self.max_acceleration)?;
         Ok(())
-    }
-}
-
-/// Remembers the last accepted sequence number of one stream and refuses any that does not
-/// move forward (duplicates and reordering). Gaps are allowed: samples may be lost.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
-pub struct SequenceGuard {
-    last: Option<u64>,
-}
-
-impl SequenceGuard {
-    /// Accepts `seq` if it is greater than the last accepted one.
-    pub fn accept(&mut self, seq: u64) -> Result<(), ValidationError> {
-        match self.last {
-            Some(last) if seq <= last => {
-                Err(ValidationError::SequenceNotForward { last, got: seq })
-            }
-            _ => {
-                self.last = Some(seq);
-                Ok(())
-            }
-        }
-    }
-
-    /// As [`SequenceGuard::accept`], but when `allow_restart` also accepts a number *below* the
-    /// last one as a restarted peer beginning again (a duplicate of the last one is still
-    /// refused, so a retransmission is never processed twice).
-    pub fn accept_or_restart(
-        &mut self,
-        seq: u64,
-        allow_restart: bool,
-    ) -> Result<(), ValidationError> {
-        match self.last {
-            Some(last) if allow_restart && seq < last => {
-                self.last = Some(seq);
-                Ok(())
-            }
-            _ => self.accept(seq),
-        }
-    }
-
-    /// Forgets the stream, so that a restarted peer may begin again from any number.
-    pub fn reset(&mut self) {
-        self.last = None;
-    }
-
-    /// Last accepted sequence number.
-    pub fn last(&self) -> Option<u64> {
-        self.last
     }
 }
 
@@ -477,24 +458,5 @@ mod tests {
             check_slip_estimate(&SlipEstimate { s2: f64::NAN, ..e }),
             Err(ValidationError::NonFinite { field: "s2", .. })
         ));
-    }
-
-    #[test]
-    fn sequences_move_forward() {
-        let mut g = SequenceGuard::default();
-        assert!(g.accept(5).is_ok());
-        assert!(g.accept(5).is_err());
-        assert!(g.accept(4).is_err());
-        assert!(g.accept(9).is_ok());
-        g.reset();
-        assert!(g.accept(0).is_ok());
-        assert!(g.accept(7).is_ok());
-        assert!(
-            g.accept_or_restart(7, true).is_err(),
-            "a duplicate is never a restart"
-        );
-        assert!(g.accept_or_restart(2, false).is_err());
-        assert!(g.accept_or_restart(2, true).is_ok());
-        assert_eq!(g.last(), Some(2));
     }
 }

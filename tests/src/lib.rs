@@ -6,6 +6,8 @@
 //! Nothing here imitates a component; the helpers themselves live in `wmr_loop::procs` and
 //! `wmr_loop::remote`, shared with the demo and the latency bench.
 
+pub mod secure;
+
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::Duration;
@@ -112,7 +114,7 @@ impl Rig {
         ));
         assert!(
             self.rec
-                .wait_alive(&wmr_protocol::keys::controller_alive(robot), UP),
+                .wait_alive(&wmr_protocol::keys::controllers_alive(robot), UP),
             "restarted controller up"
         );
     }

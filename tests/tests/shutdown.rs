@@ -57,7 +57,7 @@ fn sigterm_publishes_a_final_zero_torque_and_exits_zero() {
     }
     assert!(
         !rig.rec
-            .wait_alive(&keys::controller_alive("r1"), Duration::from_millis(300)),
+            .wait_alive(&keys::controllers_alive("r1"), Duration::from_millis(300)),
         "liveliness token withdrawn"
     );
     let status = plant.wait(Duration::from_secs(30)).expect("plant gives up");

@@ -120,7 +120,7 @@ impl WireRecorder {
 
     /// Waits until the controller and the planner of `robot` are both up.
     pub fn wait_controller_and_planner(&self, robot: &str, timeout: Duration) -> bool {
-        self.wait_alive(&keys::controller_alive(robot), timeout)
+        self.wait_alive(&keys::controllers_alive(robot), timeout)
             && self.wait_alive(&keys::planner_alive(robot), timeout)
     }
 

@@ -370,7 +370,7 @@ fn live_calibration_over_zenoh() {
     let ctrl = start_controller(&ep, &["--config", config.to_str().unwrap()], "error");
     let rec = wmr_loop::remote::WireRecorder::connect(&ep, "r1");
     assert!(rec.wait_alive(
-        &wmr_protocol::keys::controller_alive("r1"),
+        &wmr_protocol::keys::controllers_alive("r1"),
         Duration::from_secs(20)
     ));
     let out = dir.join("calibration.toml");

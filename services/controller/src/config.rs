@@ -34,6 +34,23 @@ pub struct ServiceSettings {
     pub checkpoint_dir: PathBuf,
     /// Checkpoint period [s, wall clock]; a checkpoint is also written at shutdown.
     pub checkpoint_period_s: f64,
+    /// A sensor sample that waited longer than this beyond the fastest arrival (a backlog
+    /// after the controller was frozen) is dropped unanswered [s]; 0 disables the check.
+    /// Judged only for a base whose clock runs at wall-clock rate (`sample_age.rs`).
+    pub max_sample_age_s: f64,
+    /// A reference stamped further than this ahead of the robot's clock is refused [s]
+    /// (at least the planner's horizon).
+    pub reference_max_lead_s: f64,
+    /// References accepted per second at most, over a burst of `reference_burst` [1/s];
+    /// beyond, they are dropped before taking the robot's lock (counted, logged rate-limited).
+    pub reference_rate_max: f64,
+    /// Burst size of the reference rate limit (a planner's first horizon comes at once) [1].
+    pub reference_burst: u32,
+    /// Config queries answered per second at most (burst of 10) [1/s].
+    pub query_rate_max: f64,
+    /// The control thread woke this much later than due: the process was frozen or starved;
+    /// logged and the controller's dynamic state restarted at the next sample [s].
+    pub stall_s: f64,
 }
 
 impl Default for ServiceSettings {
@@ -48,6 +65,12 @@ impl Default for ServiceSettings {
             status_every: 20,
             checkpoint_dir: PathBuf::new(),
             checkpoint_period_s: 1.0,
+            max_sample_age_s: 0.02,
+            reference_max_lead_s: 2.0,
+            reference_rate_max: 5000.0,
+            reference_burst: 8192,
+            query_rate_max: 20.0,
+            stall_s: 0.05,
         }
     }
 }
@@ -157,7 +180,22 @@ impl ServiceConfig {
             ("service.reference_stale_s", s.reference_stale_s),
             ("service.reference_ramp_s", s.reference_ramp_s),
             ("service.checkpoint_period_s", s.checkpoint_period_s),
+            ("service.reference_max_lead_s", s.reference_max_lead_s),
+            ("service.reference_rate_max", s.reference_rate_max),
+            ("service.query_rate_max", s.query_rate_max),
+            ("service.stall_s", s.stall_s),
         ];
+        if !(s.max_sample_age_s.is_finite() && (0.0..=10.0).contains(&s.max_sample_age_s)) {
+            return Err(ConfigError::Invalid(format!(
+                "service.max_sample_age_s = {} must be in [0, 10] (0 disables)",
+                s.max_sample_age_s
+            )));
+        }
+        if s.reference_burst == 0 {
+            return Err(ConfigError::Invalid(
+                "service.reference_burst must be >= 1".into(),
+            ));
+        }
         if !(s.reference_wait_s.is_finite() && (0.0..=10.0).contains(&s.reference_wait_s)) {
             return Err(ConfigError::Invalid(format!(
                 "service.reference_wait_s = {} must be in [0, 10]",

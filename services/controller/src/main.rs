@@ -5,7 +5,9 @@
 //!     [--controller fwnn-smo|fwnn|asmc] [--zenoh-config FILE | --zenoh-listen EP ...]
 //! ```
 //! Runs until SIGINT or SIGTERM, then publishes a final zero torque per robot, writes the
-//! checkpoints and exits 0. Logs go to stderr; filter them with `RUST_LOG`.
+//! checkpoints and exits 0. Refuses to start (exit 1) when another controller already serves
+//! one of its robots, and stops (exit 1, after the final zero torque) when one started at the
+//! same moment wins the tie. Logs go to stderr; filter them with `RUST_LOG`.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -92,15 +94,21 @@ fn main() -> ExitCode {
                 return ExitCode::FAILURE;
             }
         };
-        let service = match Service::start(session, config).await {
+        let mut service = match Service::start(session, config).await {
             Ok(s) => s,
             Err(e) => {
                 eprintln!("wmr-controller: {e}");
                 return ExitCode::FAILURE;
             }
         };
-        shutdown_signal().await;
+        let code = tokio::select! {
+            _ = shutdown_signal() => ExitCode::SUCCESS,
+            why = service.conflict() => {
+                eprintln!("wmr-controller: {why}; stopping");
+                ExitCode::FAILURE
+            }
+        };
         service.shutdown().await;
-        ExitCode::SUCCESS
+        code
     })
 }

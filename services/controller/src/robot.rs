@@ -14,19 +14,41 @@ use std::time::{Duration, Instant};
 
 use wmr_control::{ControlOutput, Controller};
 use wmr_protocol::{
-    decode, encode_into, slip_flags, CommandKind, ControllerMode, ControllerStatus, DecodeError,
-    Limits, MessageCounters, ModeReason, ReferenceSample, RejectReason, SensorSample,
-    SequenceGuard, SlipEstimate, TorqueCommand, ValidationError,
+    decode, encode_into, slip_flags, Accepted, CommandKind, ControllerMode, ControllerStatus,
+    DecodeError, Limits, MessageCounters, ModeReason, ReferenceSample, RejectReason, SensorSample,
+    SlipEstimate, StreamGuard, TorqueCommand, ValidationError, Window,
 };
 
 use crate::cadence::Cadence;
 use crate::config::ServiceConfig;
+use crate::log_budget::LogBudget;
 use crate::reference::{ReferenceTrack, TrackRefusal};
+use crate::sample_age::{Age, SampleAge};
 use crate::wire;
 
-/// How far ahead of the robot's clock a planner's references can plausibly be [ns] (the
+/// A restarted base's references on its old clock are dropped beyond this lead [ns] (the
 /// track holds at most 4096 references: 4 s at 1 kHz).
 const REFERENCE_MAX_LEAD_NS: u64 = 4_000_000_000;
+
+/// Sensor samples move forward by at most this many sequence numbers and this much plant
+/// time; beyond, they are a new stream (after silence or a coherent run) or forged
+/// (`stream_guard.rs`). A real gap longer than either trips the watchdog first.
+const SENSOR_WINDOW: Window = Window {
+    max_seq_step: 1000,
+    max_t_step_ns: 1_000_000_000,
+    t_unordered: false,
+};
+
+/// References: a planner publishes one per period and a horizon at once; their times are
+/// checked against the robot's clock, not against each other.
+const REFERENCE_WINDOW: Window = Window {
+    max_seq_step: 1 << 16,
+    max_t_step_ns: 60_000_000_000,
+    t_unordered: true,
+};
+
+/// One log line per this on each path a peer can trigger.
+const LOG_EVERY: Duration = Duration::from_secs(1);
 
 /// Encoded messages to publish after one event; slices borrow the loop's buffers.
 #[derive(Debug, Default)]
@@ -49,8 +71,16 @@ pub struct RobotLoop {
     /// `controller.dt_max`).
     jump_plant_ns: u64,
     status_every: u32,
-    sensor_seq: SequenceGuard,
-    reference_seq: SequenceGuard,
+    sensor_seq: StreamGuard,
+    reference_seq: StreamGuard,
+    sample_age: SampleAge,
+    reference_max_lead_ns: u64,
+    reference_stale_ns: u64,
+    /// The control thread found the process frozen or starved: the controller's dynamic
+    /// state is restarted at the next accepted sample.
+    stalled: bool,
+    stalls: u64,
+    logs: Logs,
     reference: ReferenceTrack,
     mode: ControllerMode,
     reason: ModeReason,
@@ -78,6 +108,29 @@ pub struct RobotLoop {
     status_buf: Vec<u8>,
 }
 
+/// Log budgets of the lines a peer can trigger.
+#[derive(Debug)]
+struct Logs {
+    clock_jump: LogBudget,
+    mode: LogBudget,
+    fault: LogBudget,
+    stream: LogBudget,
+    stale: LogBudget,
+}
+
+impl Logs {
+    fn new() -> Self {
+        Logs {
+            clock_jump: LogBudget::new(LOG_EVERY),
+            // Mode changes matter: up to ten lines a second.
+            mode: LogBudget::new(LOG_EVERY / 10),
+            fault: LogBudget::new(LOG_EVERY),
+            stream: LogBudget::new(LOG_EVERY),
+            stale: LogBudget::new(LOG_EVERY),
+        }
+    }
+}
+
 /// The input a rejection came from, for logs.
 #[derive(Debug, Clone, Copy)]
 enum Stream {
@@ -97,8 +150,14 @@ impl RobotLoop {
             watchdog: Duration::from_secs_f64(watchdog_s),
             jump_plant_ns: (watchdog_s.max(config.controller.dt_max) * 1e9) as u64,
             status_every: s.status_every,
-            sensor_seq: SequenceGuard::default(),
-            reference_seq: SequenceGuard::default(),
+            sensor_seq: StreamGuard::new(SENSOR_WINDOW),
+            reference_seq: StreamGuard::new(REFERENCE_WINDOW),
+            sample_age: SampleAge::new(s.max_sample_age_s),
+            reference_max_lead_ns: (s.reference_max_lead_s * 1e9) as u64,
+            reference_stale_ns: (s.reference_stale_s * 1e9) as u64,
+            stalled: false,
+            stalls: 0,
+            logs: Logs::new(),
             reference: ReferenceTrack::new(s.reference_stale_s, s.reference_ramp_s),
             mode: ControllerMode::Waiting,
             reason: ModeReason::NoSensorData,
@@ -182,7 +241,21 @@ impl RobotLoop {
         self.reject(stream, RejectReason::from(e), e);
     }
 
-    /// Handles a reference payload: decode, validate, store in time order.
+    /// Counts a payload that arrived on a key other than the robot's own (a put on a
+    /// wildcard such as `wmr/*/reference`, which Zenoh delivers to every matching
+    /// subscriber): rejected as `wrong_kind`, never decoded.
+    pub fn on_misrouted(&mut self, stream_is_sensors: bool, key: &str) {
+        let stream = if stream_is_sensors {
+            Stream::Sensors
+        } else {
+            Stream::Reference
+        };
+        let detail = format!("put on {key:?}, not on this robot's own key");
+        self.reject(stream, RejectReason::WrongKind, &detail);
+    }
+
+    /// Handles a reference payload: decode, validate (fields, time against the robot's
+    /// clock, sequence window), store in time order.
     pub fn on_reference(&mut self, payload: &[u8]) {
         let r: ReferenceSample = match decode(payload) {
             Ok(r) => r,
@@ -191,19 +264,46 @@ impl RobotLoop {
         if let Err(e) = self.limits.check_reference(&r) {
             return self.reject_invalid(Stream::Reference, &e);
         }
+        // Plausible against the robot's clock: from the future is refused, older than the
+        // stale time reported as stale. Before the first sample the clock is unknown: what
+        // is then held beyond the lead of the first sample's time is dropped with it.
+        let robot_t = self.last_sample.map_or(0, |s| s.t_ns);
+        let ahead = r.t_ns.saturating_sub(robot_t);
+        if self.last_sample.is_some() && ahead > self.reference_max_lead_ns {
+            let e = ValidationError::FromTheFuture {
+                field: "t_ns",
+                t_ns: r.t_ns,
+                ahead_ns: ahead,
+                max_ns: self.reference_max_lead_ns,
+            };
+            return self.reject_invalid(Stream::Reference, &e);
+        }
+        let behind = robot_t.saturating_sub(r.t_ns);
+        if behind > self.reference_stale_ns {
+            let e = ValidationError::Stale {
+                what: "reference",
+                age_ns: behind,
+                max_ns: self.reference_stale_ns,
+            };
+            return self.reject_invalid(Stream::Reference, &e);
+        }
         // A planner restarted while the base kept running shows up as a stale reference.
         let stale = self
             .last_sample
             .and_then(|s| self.reference.at(s.t_ns))
             .is_some_and(|h| h.stale);
         let restart = self.reference_restart_allowed || stale;
-        let last_seq = self.reference_seq.last();
-        if let Err(e) = self.reference_seq.accept_or_restart(r.seq, restart) {
-            return self.reject_invalid(Stream::Reference, &e);
-        }
-        if last_seq.is_some_and(|l| r.seq <= l) {
-            // A restarted planner: its track starts afresh.
-            self.reference.clear();
+        let accepted = match self.reference_seq.check(r.seq, r.t_ns, restart) {
+            Ok(a) => a,
+            Err(e) => return self.reject_invalid(Stream::Reference, &e),
+        };
+        if accepted != Accepted::Forward {
+            // A new reference stream (a restarted planner, or the genuine one after a forged
+            // reference): what the old stream held after this reference's time goes.
+            self.reference.drop_after(r.t_ns.saturating_sub(1));
+            if self.logs.stream.allow(Instant::now()).is_some() {
+                tracing::info!(robot = %self.robot, ?accepted, seq = r.seq, "reference stream restarted");
+            }
         }
         if let Err(refusal) = self.reference.push(wire::reference(&r)) {
             let detail = match refusal {
@@ -256,15 +356,44 @@ impl RobotLoop {
                 status: None,
             };
         }
-        if let Err(e) = self
-            .sensor_seq
-            .accept_or_restart(sample.seq, self.sensor_restart_allowed)
-        {
-            self.reject_invalid(Stream::Sensors, &e);
-            return self.refused(&sample);
+        // A sample that waited in a queue (a backlog after this process was frozen) is
+        // dropped unanswered: the base has moved on, and stepping a second of old samples
+        // would send it a burst of stale commands.
+        if let Age::Stale(age_s) = self.sample_age.judge(sample.t_ns, now) {
+            let e = ValidationError::Stale {
+                what: "sensor sample (queued while the controller was not running)",
+                age_ns: (age_s * 1e9) as u64,
+                max_ns: 0,
+            };
+            self.counters.reject(RejectReason::from(&e));
+            if let Some(suppressed) = self.logs.stale.allow(now) {
+                tracing::warn!(robot = %self.robot, seq = sample.seq, age_ms = age_s * 1e3, suppressed, "stale sensor sample dropped");
+            }
+            return Outgoing::default();
+        }
+        let accepted =
+            match self
+                .sensor_seq
+                .check(sample.seq, sample.t_ns, self.sensor_restart_allowed)
+            {
+                Ok(a) => a,
+                Err(e) => {
+                    self.reject_invalid(Stream::Sensors, &e);
+                    return self.refused(&sample);
+                }
+            };
+        if accepted == Accepted::Resync {
+            if let Some(suppressed) = self.logs.stream.allow(now) {
+                tracing::warn!(robot = %self.robot, seq = sample.seq, suppressed, "sensor stream resynchronised on a new coherent stream");
+            }
         }
         self.sensor_restart_allowed = false;
         self.counters.sensor_accepted += 1;
+        self.sample_age.accepted(sample.t_ns, now);
+        if std::mem::take(&mut self.stalled) {
+            // Frozen or starved: the dynamic state is as old as the stall.
+            self.controller.reset();
+        }
 
         // A gap on the plant clock longer than the watchdog and than the longest interval the
         // controller integrates over (`controller.dt_max`), or time running backwards, means
@@ -275,7 +404,9 @@ impl RobotLoop {
             let jumped =
                 sample.t_ns <= last.t_ns || sample.t_ns - last.t_ns > self.jump_plant_ns.max(1);
             if jumped {
-                tracing::info!(robot = %self.robot, "sensor clock jumped; controller state reset");
+                if let Some(suppressed) = self.logs.clock_jump.allow(now) {
+                    tracing::info!(robot = %self.robot, suppressed, "sensor clock jumped; controller state reset");
+                }
                 self.controller.reset();
             } else {
                 self.cadence.gap(&self.robot, sample.t_ns - last.t_ns, now);
@@ -288,6 +419,12 @@ impl RobotLoop {
                     .drop_after(sample.t_ns.saturating_add(REFERENCE_MAX_LEAD_NS));
                 self.reference_restart_allowed = true;
             }
+        }
+        if self.last_sample.is_none() {
+            // The robot's clock is known from now on: references beyond the lead are forged
+            // or on another clock.
+            self.reference
+                .drop_after(sample.t_ns.saturating_add(self.reference_max_lead_ns));
         }
         self.last_sample = Some(sample);
         self.last_sample_at = Some(now);
@@ -306,7 +443,9 @@ impl RobotLoop {
                     .controller
                     .step(&wire::measurement(&sample), &held.reference);
                 if out.numerical_fault {
-                    tracing::error!(robot = %self.robot, seq = sample.seq, "numerical fault: controller reset, zero torque");
+                    if let Some(suppressed) = self.logs.fault.allow(now) {
+                        tracing::error!(robot = %self.robot, seq = sample.seq, suppressed, "numerical fault: controller reset, zero torque");
+                    }
                     (ControllerMode::SafeStop, ModeReason::NumericalFault, out)
                 } else if held.stale {
                     (ControllerMode::Tracking, ModeReason::ReferenceStale, out)
@@ -319,7 +458,9 @@ impl RobotLoop {
         };
         let mode_changed = mode != self.mode || reason != self.reason;
         if mode_changed {
-            tracing::info!(robot = %self.robot, ?mode, ?reason, seq = sample.seq, "mode change");
+            if let Some(suppressed) = self.logs.mode.allow(now) {
+                tracing::info!(robot = %self.robot, ?mode, ?reason, seq = sample.seq, suppressed, "mode change");
+            }
         }
         self.mode = mode;
         self.reason = reason;
@@ -422,6 +563,29 @@ impl RobotLoop {
             }
         }
         Outgoing::default()
+    }
+
+    /// When [`RobotLoop::on_tick`] must next run for the watchdog to trip on time: the last
+    /// sample's arrival plus the watchdog time, while not already in safe-stop.
+    pub fn watchdog_deadline(&self) -> Option<Instant> {
+        if self.stopped || self.mode == ControllerMode::SafeStop {
+            return None;
+        }
+        self.last_sample_at.map(|t| t + self.watchdog)
+    }
+
+    /// The control thread woke `late` after it was due: this process was frozen or starved.
+    /// The dynamic state restarts at the next accepted sample (its soft start ramps the
+    /// torque in from zero); the stall is counted and logged.
+    pub fn on_stall(&mut self, late: Duration) {
+        self.stalled = true;
+        self.stalls += 1;
+        tracing::warn!(robot = %self.robot, late_ms = late.as_secs_f64() * 1e3, stalls = self.stalls, "controller stalled (frozen or starved): state restarts at the next sample");
+    }
+
+    /// Stalls noticed since start.
+    pub fn stalls(&self) -> u64 {
+        self.stalls
     }
 
     /// Stops the loop for good: the final `ShutdownStop` zero torque and status. No sample is

@@ -4,8 +4,13 @@
 //! [`open_session`], so they agree on the defaults that make a single machine work with no
 //! router: peer mode, multicast scouting off, TCP on loopback, the controller listening on a
 //! well-known port ([`DEFAULT_ENDPOINT`]) and everyone else connecting to it (gossip scouting
-//! then lets the other peers find each other). `--zenoh-config FILE` replaces all of this with
-//! any Zenoh JSON5 configuration for other deployments.
+//! then lets the other peers find each other), shared memory off. `--zenoh-config FILE`
+//! replaces all of this with any Zenoh JSON5 configuration for other deployments.
+//!
+//! Safe by default off the machine: an endpoint that is not on loopback (or a Unix socket)
+//! must be `tls/` (mutual TLS, with access control at the router: `docs/deployment.md`,
+//! `deploy/zenoh/`); a plain `tcp/` or `udp/` endpoint on a network address is refused unless
+//! `--zenoh-insecure` says so ([`check_endpoints`]).
 //!
 //! [`publisher`] declares every publisher with its stream's QoS ([`qos`]: the table of the
 //! wire specification).
@@ -52,6 +57,9 @@ pub struct ZenohArgs {
     /// Endpoint(s) to connect to.
     #[arg(long, value_name = "ENDPOINT")]
     pub zenoh_connect: Vec<String>,
+    /// Allow unencrypted, unauthenticated endpoints on network (non-loopback) addresses.
+    #[arg(long)]
+    pub zenoh_insecure: bool,
 }
 
 /// Why a session could not be opened.
@@ -96,6 +104,9 @@ pub fn zenoh_config(args: &ZenohArgs, role: Role) -> Result<zenoh::Config, LinkE
             // burst (reference + sample + truth) on a briefly descheduled sender waits for a
             // slot instead of being dropped after `wait_before_drop` (1 ms).
             set(&mut c, "transport/link/tx/queue/size/real_time", "16")?;
+            // Shared memory only where configured: a peer's large payloads would otherwise
+            // stay mapped in this process after it disconnects.
+            set(&mut c, "transport/shared_memory/enabled", "false")?;
             let (listen, connect) = match role {
                 Role::Server => (vec![DEFAULT_ENDPOINT.to_string()], vec![]),
                 Role::Client => (
@@ -122,7 +133,56 @@ pub fn zenoh_config(args: &ZenohArgs, role: Role) -> Result<zenoh::Config, LinkE
             &endpoints_json(&args.zenoh_connect),
         )?;
     }
+    if !args.zenoh_insecure {
+        for key in ["listen/endpoints", "connect/endpoints"] {
+            let json = config.get_json(key).unwrap_or_default();
+            let value: serde_json::Value = serde_json::from_str(&json).unwrap_or_default();
+            check_endpoints(&value).map_err(LinkError::Config)?;
+        }
+    }
     Ok(config)
+}
+
+/// Whether an endpoint stays on this machine: a Unix socket, or an IP endpoint on a loopback
+/// address (`127.0.0.0/8`, `::1`, `localhost`).
+pub fn is_local(endpoint: &str) -> bool {
+    let Some((proto, rest)) = endpoint.split_once('/') else {
+        return false;
+    };
+    if proto.starts_with("unixsock") {
+        return true;
+    }
+    // Drop `?config` / `#metadata`, then the port.
+    let addr = rest.split(['?', '#']).next().unwrap_or_default();
+    let host = match addr.rsplit_once(':') {
+        Some((h, _)) => h.trim_start_matches('[').trim_end_matches(']'),
+        None => addr,
+    };
+    host == "localhost"
+        || host
+            .parse::<std::net::IpAddr>()
+            .is_ok_and(|ip| ip.is_loopback())
+}
+
+/// Refuses, in the endpoints of a configuration (a list, or per-mode lists), any endpoint
+/// that leaves the machine without TLS.
+pub fn check_endpoints(value: &serde_json::Value) -> Result<(), String> {
+    match value {
+        serde_json::Value::String(ep) => {
+            if is_local(ep) || ep.starts_with("tls/") {
+                Ok(())
+            } else {
+                Err(format!(
+                    "endpoint {ep:?} leaves this machine without TLS: use a tls/ endpoint with \
+                     certificates and access control (docs/deployment.md, deploy/zenoh/), or \
+                     pass --zenoh-insecure"
+                ))
+            }
+        }
+        serde_json::Value::Array(v) => v.iter().try_for_each(check_endpoints),
+        serde_json::Value::Object(m) => m.values().try_for_each(check_endpoints),
+        _ => Ok(()),
+    }
 }
 
 /// Opens a Zenoh session for `role` with the command-line options.
@@ -254,6 +314,34 @@ mod tests {
         };
         let c = zenoh_config(&args, Role::Server).unwrap();
         assert!(format!("{c}").contains("17000"));
+    }
+
+    #[test]
+    fn network_endpoints_need_tls_unless_insecure() {
+        assert!(is_local("tcp/127.0.0.1:7447"));
+        assert!(is_local("tcp/[::1]:7447"));
+        assert!(is_local("tcp/localhost:7447"));
+        assert!(is_local("unixsock-stream//tmp/wmr.sock"));
+        assert!(!is_local("tcp/10.0.0.2:7447"));
+        assert!(!is_local("tcp/0.0.0.0:7447"));
+        let args = ZenohArgs {
+            zenoh_listen: vec!["tcp/0.0.0.0:7447".into()],
+            ..Default::default()
+        };
+        let e = zenoh_config(&args, Role::Server).unwrap_err();
+        assert!(e.to_string().contains("without TLS"), "{e}");
+        let args = ZenohArgs {
+            zenoh_insecure: true,
+            ..args
+        };
+        assert!(zenoh_config(&args, Role::Server).is_ok());
+        let args = ZenohArgs {
+            zenoh_connect: vec!["tls/10.0.0.2:7447".into()],
+            ..Default::default()
+        };
+        assert!(zenoh_config(&args, Role::Client).is_ok());
+        let per_mode = serde_json::json!({"router": ["tcp/192.168.1.2:7447"], "peer": []});
+        assert!(check_endpoints(&per_mode).is_err());
     }
 
     #[test]

@@ -150,7 +150,7 @@ def run_live_scenario(tmp: Path, kind: str, scenario: Path,
         config = _controller_config(scenario, kind, tmp / "controller.toml")
         children.start("wmr-controller", [ctrl, "--config", config, "--zenoh-listen", endpoint], env=env)
         with zenoh.open(zenoh_config([endpoint], [], None)) as session:
-            _wait_alive(session, keys.alive(ROBOT, "controller"), children)
+            _wait_alive(session, keys.alive(ROBOT, "controller/*"), children)
             children.start("wmr-planner", [planner, "--scenario", scenario, "--robot", ROBOT,
                                            "--zenoh-connect", endpoint], env=env)
             _wait_alive(session, keys.alive(ROBOT, "planner"), children)

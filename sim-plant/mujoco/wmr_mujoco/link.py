@@ -4,8 +4,11 @@ The session: peer mode, multicast scouting off, quick reconnects, a 16-slot real
 listening on an ephemeral loopback port and connecting to the controller's well-known one
 (`wmr_link::zenoh_config`, role client); `--zenoh-config` replaces all of that, explicit
 endpoints override it. Publishes `sensors` and `truth` (real-time priority, express, dropped
-when congested); subscribes to `torque`, decoding and validating each command in Zenoh's
-callback (a failure is counted and dropped), stamping its arrival and queueing it.
+when congested); subscribes to `torque`, and in Zenoh's callback
+checks the key (the robot's own, not a wildcard put) and the sender (the id attached must be that
+of the controller the plant is bound to: its liveliness token `wmr/<robot>/alive/controller/<id>`,
+as `sim-plant/node/src/binding.rs`), decodes and validates each command (a failure is counted and
+dropped), stamps its arrival and queues it.
 """
 
 from __future__ import annotations
@@ -38,6 +41,7 @@ def zenoh_config(connect: list[str], listen: list[str], config_file: Path | None
                           "{ period_init_ms: 50, period_max_ms: 250, period_increase_factor: 2 }")
         conf.insert_json5("connect/timeout_ms", "500")
         conf.insert_json5("transport/link/tx/queue/size/real_time", "16")
+        conf.insert_json5("transport/shared_memory/enabled", "false")
         conf.insert_json5("listen/endpoints", json.dumps(["tcp/127.0.0.1:0"]))
         conf.insert_json5("connect/endpoints", json.dumps([DEFAULT_ENDPOINT]))
     if listen:
@@ -67,12 +71,42 @@ class PlantLink:
         self.session, self.robot = session, robot
         self.torques: queue.SimpleQueue[Arrival] = queue.SimpleQueue()
         self.rejected = 0
-        self._sub = session.declare_subscriber(f"wmr/{robot}/torque", self._on_torque)
+        self.foreign = 0
+        self._torque_key = f"wmr/{robot}/torque"
+        self._alive_prefix = f"wmr/{robot}/alive/controller/"
+        self._live: set[str] = set()
+        self.bound: str | None = None
+        self._tokens = session.liveliness().declare_subscriber(
+            self._alive_prefix + "*", self._on_token, history=True)
+        self._sub = session.declare_subscriber(self._torque_key, self._on_torque)
         self._sensors = _publisher(session, f"wmr/{robot}/sensors")
         self._truth = _publisher(session, f"wmr/{robot}/truth") if truth else None
 
+    def _bind(self, cid: str, alive: bool) -> None:
+        if alive:
+            self._live.add(cid)
+            if self.bound is None:
+                self.bound = cid
+        else:
+            self._live.discard(cid)
+            if self.bound == cid:
+                self.bound = min(self._live) if self._live else None
+
+    def _on_token(self, sample: zenoh.Sample) -> None:
+        key = str(sample.key_expr)
+        if key.startswith(self._alive_prefix) and "/" not in key[len(self._alive_prefix):]:
+            self._bind(key[len(self._alive_prefix):], sample.kind == zenoh.SampleKind.PUT)
+
     def _on_torque(self, sample: zenoh.Sample) -> None:
         at = time.perf_counter()
+        att = sample.attachment
+        sender = att.to_bytes().decode("utf-8", "replace") if att is not None else None
+        if str(sample.key_expr) != self._torque_key or self.bound is None or sender != self.bound:
+            self.foreign += 1
+            if self.foreign <= 10 or self.foreign % 1000 == 0:
+                print(f"wmr-mujoco-plant: torque command ignored ({self.foreign}): not from the "
+                      f"bound controller {self.bound} on {self._torque_key}", file=sys.stderr)
+            return
         try:
             cmd = codec.decode(sample.payload.to_bytes(), TorqueCommand)
             why = check_command(cmd)  # type: ignore[arg-type]
@@ -104,9 +138,13 @@ class PlantLink:
         """Waits for the controller's liveliness token, then asks its `config` queryable;
         returns the configuration it replied (JSON), or None if none appeared in time."""
         deadline = time.monotonic() + timeout_s
-        alive = keys.alive(self.robot, "controller")
+        alive = self._alive_prefix + "*"
         while time.monotonic() < deadline:
-            if any(r.ok is not None for r in self.session.liveliness().get(alive, timeout=0.5)):
+            for r in self.session.liveliness().get(alive, timeout=0.5):
+                if r.ok is not None:
+                    key = str(r.ok.key_expr)
+                    self._bind(key[len(self._alive_prefix):], True)
+            if self.bound is not None:
                 for r in self.session.get(f"wmr/{self.robot}/config", timeout=2.0):
                     if r.ok is not None:
                         return json.loads(r.ok.payload.to_string())
@@ -116,6 +154,7 @@ class PlantLink:
     def close(self) -> None:
         """Undeclares the endpoints."""
         self._sub.undeclare()
+        self._tokens.undeclare()
         self._sensors.undeclare()
         if self._truth is not None:
             self._truth.undeclare()

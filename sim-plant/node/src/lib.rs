@@ -3,6 +3,7 @@
 //! the truth). It plans nothing and judges nothing: `wmr-planner` publishes the reference
 //! and `wmr-loop` evaluates the run from the trace this node writes.
 //!
+//! - [`binding`]: which controller the base takes commands from;
 //! - [`link`]: the plant's Zenoh endpoints (publishers, validated torque subscriber);
 //! - [`wire`]: simulator signals as wire messages;
 //! - [`lockstep`]: deterministic stepping, one step per answered sensor sample;
@@ -10,6 +11,7 @@
 //! - [`stats`]: round-trip and timing statistics of the loop;
 //! - [`report`]: the end-of-run report.
 
+pub mod binding;
 pub mod link;
 pub mod lockstep;
 pub mod realtime;

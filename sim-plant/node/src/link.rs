@@ -1,20 +1,25 @@
 //! The plant's side of the protocol: exactly what a real base declares.
 //!
 //! Publishes `sensors` (and, being a simulator, `truth`); receives `torque` in a subscriber
-//! callback that decodes, validates (`Limits::check_command`: finite, within what any actuator
-//! of this class could mean, stop kinds at zero torque), stamps the arrival time and queues it
-//! to the stepping loop. A command that fails is counted and dropped, never applied.
+//! callback that checks the key (the robot's own, not a wildcard put) and the sender (the
+//! bound controller's id attached: `binding.rs`), decodes, validates (`Limits::check_command`:
+//! finite, within what any actuator of this class could mean, stop kinds at zero torque),
+//! stamps the arrival time and queues it to the stepping loop. A command that fails is
+//! counted and dropped, never applied.
 
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::mpsc::{self, Receiver};
-use std::sync::Arc;
+use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use wmr_link::{publisher, LinkError, Stream};
 use wmr_protocol::{decode, encode_into, keys, Limits, TorqueCommand};
 use wmr_protocol::{PlantTruth, SensorSample};
 use zenoh::pubsub::{Publisher, Subscriber};
+use zenoh::sample::SampleKind;
 use zenoh::{Session, Wait};
+
+use crate::binding::Binding;
 
 /// A torque command as it arrived.
 #[derive(Debug, Clone, Copy)]
@@ -35,8 +40,13 @@ pub struct PlantLink {
     pub torques: Receiver<Arrival>,
     /// Commands that failed decoding or validation.
     pub rejected: Arc<AtomicU64>,
+    /// Commands not from the bound controller, or put on another key (a wildcard).
+    pub foreign: Arc<AtomicU64>,
+    /// The controller commands are taken from.
+    pub binding: Arc<Mutex<Binding>>,
     buf: Vec<u8>,
     _subs: Vec<Subscriber<()>>,
+    _tokens: Subscriber<()>,
 }
 
 impl PlantLink {
@@ -51,11 +61,50 @@ impl PlantLink {
         let (ttx, trx) = mpsc::channel();
         let rejected = Arc::new(AtomicU64::new(0));
         let rej = rejected.clone();
+        let foreign = Arc::new(AtomicU64::new(0));
+        let fgn = foreign.clone();
+        let binding = Arc::new(Mutex::new(Binding::default()));
+        let bnd = binding.clone();
         let limits = Limits::default();
+        let torque_key = keys::torque(robot);
+        let tokens = session
+            .liveliness()
+            .declare_subscriber(keys::controllers_alive(robot))
+            .history(true)
+            .callback(move |s| {
+                let Some(id) = keys::controller_id_of(s.key_expr().as_str()) else {
+                    return;
+                };
+                let mut b = bnd.lock().unwrap_or_else(|p| p.into_inner());
+                match s.kind() {
+                    SampleKind::Put => b.appeared(id),
+                    SampleKind::Delete => b.vanished(id),
+                }
+            })
+            .await
+            .map_err(zerr)?;
+        let bnd = binding.clone();
         let torque_sub = session
             .declare_subscriber(keys::torque(robot))
             .callback(move |s| {
                 let at = Instant::now();
+                let attachment = s.attachment().map(|a| a.to_bytes());
+                let ours = s.key_expr().as_str() == torque_key
+                    && bnd
+                        .lock()
+                        .unwrap_or_else(|p| p.into_inner())
+                        .admits(attachment.as_deref());
+                if !ours {
+                    let n = fgn.fetch_add(1, Ordering::Relaxed) + 1;
+                    if n <= 10 || n % 1000 == 0 {
+                        tracing::warn!(
+                            foreign = n,
+                            key = s.key_expr().as_str(),
+                            "torque command ignored: not from the bound controller on this robot's key"
+                        );
+                    }
+                    return;
+                }
                 let checked = decode::<TorqueCommand>(&s.payload().to_bytes())
                     .map_err(|e| e.to_string())
                     .and_then(|cmd| {
@@ -91,8 +140,11 @@ impl PlantLink {
             truth,
             torques: trx,
             rejected,
+            foreign,
+            binding,
             buf: Vec::with_capacity(128),
             _subs: vec![torque_sub],
+            _tokens: tokens,
         })
     }
 
@@ -115,23 +167,45 @@ impl PlantLink {
         sent
     }
 
-    /// Waits until a controller's liveliness token for this robot is visible.
+    /// Waits until the plant is bound to a controller (its liveliness token seen).
     pub async fn wait_for_controller(&self, timeout: Duration) -> bool {
         let deadline = Instant::now() + timeout;
         while Instant::now() < deadline {
+            if self.bound_controller().is_some() {
+                return true;
+            }
             if let Ok(replies) = self
                 .session
                 .liveliness()
-                .get(keys::controller_alive(&self.robot))
+                .get(keys::controllers_alive(&self.robot))
                 .timeout(Duration::from_millis(500))
                 .await
             {
-                if replies.recv_async().await.is_ok() {
-                    return true;
+                while let Ok(reply) = replies.recv_async().await {
+                    if let Ok(s) = reply.result() {
+                        if let Some(id) = keys::controller_id_of(s.key_expr().as_str()) {
+                            self.binding
+                                .lock()
+                                .unwrap_or_else(|p| p.into_inner())
+                                .appeared(id);
+                        }
+                    }
                 }
             }
-            tokio::time::sleep(Duration::from_millis(50)).await;
+            if self.bound_controller().is_some() {
+                return true;
+            }
+            tokio::time::sleep(Duration::from_millis(20)).await;
         }
         false
+    }
+
+    /// The id of the controller whose commands are applied.
+    pub fn bound_controller(&self) -> Option<String> {
+        self.binding
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .bound()
+            .map(str::to_string)
     }
 }

@@ -150,6 +150,7 @@ pub fn run(
     stats.steps_per_s = stats.steps as f64 / start.elapsed().as_secs_f64();
     stats.rtt = rtt.percentiles();
     stats.rejected = link.rejected.load(std::sync::atomic::Ordering::Relaxed);
+    stats.foreign = link.foreign.load(std::sync::atomic::Ordering::Relaxed);
     Ok(stats)
 }
 

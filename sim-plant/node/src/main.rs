@@ -118,11 +118,11 @@ async fn run(args: Args) -> Result<PlantSummary, String> {
     let timeout = Duration::from_secs_f64(args.timeout_s.max(0.1));
     if !link.wait_for_controller(timeout).await {
         return Err(format!(
-            "no controller for robot {:?} appeared within {} s (liveliness wmr/{}/alive/controller)",
+            "no controller for robot {:?} appeared within {} s (liveliness wmr/{}/alive/controller/*)",
             args.robot, args.timeout_s, args.robot
         ));
     }
-    tracing::info!(robot = %args.robot, scenario = %name, "controller found, running");
+    tracing::info!(robot = %args.robot, scenario = %name, controller = ?link.bound_controller(), "controller found, running");
     let start = Instant::now();
     let tty = std::io::stderr().is_terminal();
     let stats = tokio::task::block_in_place(|| match args.clock {
@@ -157,6 +157,15 @@ async fn run(args: Args) -> Result<PlantSummary, String> {
             .map_err(|e| format!("{}: {e}", path.display()))?;
     }
     let stats = stats?;
+    if args.clock == Clock::Realtime && stats.applied == 0 {
+        // A token and a queryable are not a controller: a run nothing steered is a failure.
+        return Err(format!(
+            "no answer from controller {:?} was applied in {} periods ({} foreign commands ignored)",
+            link.bound_controller(),
+            stats.steps,
+            stats.foreign
+        ));
+    }
     drop(link);
     let _ = session.close().await;
     Ok(PlantSummary {

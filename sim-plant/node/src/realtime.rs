@@ -39,6 +39,14 @@ pub struct Hold {
     tau: [f64; 2],
     newest_applied: Option<u64>,
     applied_at: Option<Instant>,
+    /// Answers applied.
+    pub applied: u64,
+    /// Answers refused as too old.
+    pub too_old: u64,
+    /// The oldest applied answer [samples behind the newest sent].
+    pub max_applied_age: u64,
+    /// The longest a non-zero torque was held after its answer arrived [s].
+    pub max_hold_s: f64,
 }
 
 impl Hold {
@@ -49,6 +57,10 @@ impl Hold {
             tau: [0.0; 2],
             newest_applied: None,
             applied_at: None,
+            applied: 0,
+            too_old: 0,
+            max_applied_age: 0,
+            max_hold_s: 0.0,
         }
     }
 
@@ -68,6 +80,10 @@ impl Hold {
                     self.newest_applied = Some(cmd.seq);
                     self.applied_at = Some(at);
                     self.tau = [cmd.tau_l, cmd.tau_r];
+                    self.applied += 1;
+                    self.max_applied_age = self.max_applied_age.max(newest_sent - cmd.seq);
+                } else {
+                    self.too_old += 1;
                 }
                 fresh
             }
@@ -83,6 +99,11 @@ impl Hold {
             .is_none_or(|t| now.saturating_duration_since(t) > self.opts.command_timeout);
         if expired {
             self.tau = [0.0; 2];
+        } else if self.tau != [0.0; 2] {
+            let held = self
+                .applied_at
+                .map_or(0.0, |t| now.saturating_duration_since(t).as_secs_f64());
+            self.max_hold_s = self.max_hold_s.max(held);
         }
         self.tau
     }
@@ -184,6 +205,11 @@ pub fn run(
     stats.wake_jitter = Some(jitter.percentiles());
     stats.deadline_miss_ratio = Some((stats.late + stats.missing) as f64 / published.max(1) as f64);
     stats.rejected = link.rejected.load(std::sync::atomic::Ordering::Relaxed);
+    stats.foreign = link.foreign.load(std::sync::atomic::Ordering::Relaxed);
+    stats.applied = hold.applied;
+    stats.too_old = hold.too_old;
+    stats.max_applied_age = hold.max_applied_age;
+    stats.max_hold_s = hold.max_hold_s;
     stats
 }
 

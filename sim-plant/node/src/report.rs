@@ -37,8 +37,8 @@ pub fn render(s: &PlantSummary) -> String {
         s.scenario, l.steps, s.wall_s, l.steps_per_s, l.clock, s.diverged
     );
     out.push_str(&format!(
-        "commands: {} retransmits, {} ignored, {} late, {} missing, {} rejected, {} periods stopped\n",
-        l.retransmits, l.ignored, l.late, l.missing, l.rejected, l.stopped_periods
+        "commands: {} retransmits, {} ignored, {} late, {} missing, {} rejected, {} foreign, {} periods stopped\n",
+        l.retransmits, l.ignored, l.late, l.missing, l.rejected, l.foreign, l.stopped_periods
     ));
     out.push_str(&format!("round trip sample → torque: {}\n", pct(&l.rtt)));
     if let Some(j) = &l.wake_jitter {

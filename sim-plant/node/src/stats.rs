@@ -69,8 +69,20 @@ pub struct LoopStats {
     pub missing: u64,
     /// Lockstep only: sensor samples sent again while waiting for a (restarted) controller.
     pub retransmits: u64,
-    /// Torque payloads that did not decode.
+    /// Torque payloads that did not decode or validate.
     pub rejected: u64,
+    /// Torque commands not from the bound controller, or put on another key (a wildcard).
+    pub foreign: u64,
+    /// Real time: answers applied [1].
+    pub applied: u64,
+    /// Real time: answers not applied because their sample was older than the newest
+    /// `max_answer_age` samples sent, or not newer than the one applied (a backlog) [1].
+    pub too_old: u64,
+    /// Real time: the oldest applied answer, in samples behind the newest sent [1].
+    pub max_applied_age: u64,
+    /// Real time: the longest a non-zero torque was held after its answer arrived [s]
+    /// (at most the command timeout plus a period).
+    pub max_hold_s: f64,
     /// Real-time only: lateness of each period's wake-up against its deadline [µs].
     pub wake_jitter: Option<Percentiles>,
     /// Real-time only: periods whose wake-up was a whole period or more late.

@@ -1,0 +1,208 @@
+//! How old a sensor sample is when it arrives, without synchronised clocks: backlog
+//! detection.
+//!
+//! A controller that was frozen (SIGSTOP, a stall of the machine) finds the samples of the
+//! whole freeze queued when it resumes; stepping them would send the base a burst of answers
+//! to samples up to a second old. The sample's own stamp is on the base's clock, so its age
+//! is judged against the *fastest* arrival seen: `offset = arrival − t_ns` over accepted
+//! samples, its minimum (allowed to creep up by [`CREEP`] to follow clock drift) being the
+//! transport delay of a sample that waited for nothing. A sample whose offset exceeds it by
+//! more than `max_age` waited that long somewhere (in a socket buffer while the controller was
+//! frozen) and is dropped.
+//!
+//! The rule needs the base's clock to run at wall-clock rate (a real base, a real-time
+//! simulator): it is applied only while the plant clock's rate measured over accepted samples
+//! is within [`RATE_TOLERANCE`] of 1. A lockstep simulator's clock runs at whatever rate the
+//! loop reaches and has at most one sample in flight, so it has no backlog to drop. If
+//! samples have been dropped for longer than `2 · max_age` without one being accepted, the
+//! estimate re-anchors on the current sample (a base whose clock stepped).
+
+use std::time::{Duration, Instant};
+
+/// How fast the minimum offset may rise to follow a drifting clock [s/s].
+pub const CREEP: f64 = 1e-3;
+/// The plant clock counts as real-time when its rate is within this of 1.
+pub const RATE_TOLERANCE: f64 = 0.2;
+/// The rate is measured over accepted samples at least this far apart [s, wall].
+const RATE_SPAN_S: f64 = 0.05;
+
+/// What [`SampleAge::judge`] decided.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Age {
+    /// Fresh enough (or not judged: no rate yet, or not a real-time clock).
+    Fresh,
+    /// Waited this long beyond the fastest arrival [s]: drop it.
+    Stale(f64),
+}
+
+/// Backlog detector of one sensor stream.
+#[derive(Debug, Clone)]
+pub struct SampleAge {
+    max_age_s: f64,
+    epoch: Instant,
+    /// Minimum `arrival − t_ns` [s] and when it was set.
+    anchor: Option<(f64, Instant)>,
+    /// (t_ns, arrival) of the sample the rate is measured from.
+    rate_base: Option<(u64, Instant)>,
+    rate: Option<f64>,
+    dropping_since: Option<Instant>,
+}
+
+impl SampleAge {
+    /// A detector dropping samples older than `max_age_s`; 0 disables it.
+    pub fn new(max_age_s: f64) -> Self {
+        SampleAge {
+            max_age_s,
+            epoch: Instant::now(),
+            anchor: None,
+            rate_base: None,
+            rate: None,
+            dropping_since: None,
+        }
+    }
+
+    /// The plant clock's rate against the wall clock, once measured [1].
+    pub fn rate(&self) -> Option<f64> {
+        self.rate
+    }
+
+    /// Judges a sample stamped `t_ns` that arrived at `now`; does not learn from it (call
+    /// [`SampleAge::accepted`] for a sample that was stepped).
+    pub fn judge(&mut self, t_ns: u64, now: Instant) -> Age {
+        let (Some((anchor, at)), Some(rate)) = (self.anchor, self.rate) else {
+            return Age::Fresh;
+        };
+        if self.max_age_s <= 0.0 || (rate - 1.0).abs() > RATE_TOLERANCE {
+            return Age::Fresh;
+        }
+        let offset = self.offset(t_ns, now);
+        let floor = anchor + CREEP * now.saturating_duration_since(at).as_secs_f64();
+        let age = offset - floor;
+        if age <= self.max_age_s {
+            self.dropping_since = None;
+            return Age::Fresh;
+        }
+        let since = *self.dropping_since.get_or_insert(now);
+        if now.saturating_duration_since(since) > Duration::from_secs_f64(2.0 * self.max_age_s) {
+            // Dropping for this long: the base's clock stepped, not a backlog.
+            self.anchor = None;
+            self.rate = None;
+            self.rate_base = None;
+            self.dropping_since = None;
+            return Age::Fresh;
+        }
+        Age::Stale(age)
+    }
+
+    /// Learns from a sample stamped `t_ns`, arrived at `now`, that was accepted.
+    pub fn accepted(&mut self, t_ns: u64, now: Instant) {
+        self.dropping_since = None;
+        let offset = self.offset(t_ns, now);
+        let floor = self
+            .anchor
+            .map(|(a, at)| a + CREEP * now.saturating_duration_since(at).as_secs_f64());
+        if floor.is_none_or(|f| offset < f) {
+            self.anchor = Some((offset, now));
+        }
+        match self.rate_base {
+            Some((t0, w0)) if t_ns > t0 => {
+                let wall = now.saturating_duration_since(w0).as_secs_f64();
+                if wall >= RATE_SPAN_S {
+                    self.rate = Some((t_ns - t0) as f64 * 1e-9 / wall);
+                    self.rate_base = Some((t_ns, now));
+                }
+            }
+            // First sample, or the clock went back (a restarted base): measure afresh.
+            _ => {
+                self.rate_base = Some((t_ns, now));
+                self.rate = None;
+                self.anchor = Some((offset, now));
+            }
+        }
+    }
+
+    fn offset(&self, t_ns: u64, now: Instant) -> f64 {
+        now.saturating_duration_since(self.epoch).as_secs_f64() - t_ns as f64 * 1e-9
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const MS: u64 = 1_000_000;
+
+    /// A real-time base at 1 kHz for `n` samples from sample `k0`, arriving 100 µs after
+    /// their stamps (plus `late` [ms]).
+    fn feed(a: &mut SampleAge, t0: Instant, k0: u64, n: u64) {
+        for k in k0..k0 + n {
+            let now = t0 + Duration::from_micros(k * 1000 + 100);
+            assert_eq!(a.judge(k * MS, now), Age::Fresh, "sample {k}");
+            a.accepted(k * MS, now);
+        }
+    }
+
+    #[test]
+    fn a_backlog_after_a_freeze_is_dropped_and_fresh_samples_are_not() {
+        let t0 = Instant::now();
+        let mut a = SampleAge::new(0.02);
+        feed(&mut a, t0, 0, 200);
+        assert!((a.rate().unwrap() - 1.0).abs() < 1e-3);
+        // Frozen from sample 200 to 1200: the queued samples all arrive at 1.2 s.
+        let resume = t0 + Duration::from_micros(1_200_100);
+        let mut dropped = 0;
+        for k in 200..1200 {
+            match a.judge(k * MS, resume + Duration::from_micros(k - 200)) {
+                Age::Stale(age) => {
+                    assert!(age > 0.02);
+                    dropped += 1;
+                }
+                Age::Fresh => a.accepted(k * MS, resume),
+            }
+        }
+        assert!(
+            dropped >= 975,
+            "{dropped} of the 1000 queued samples dropped"
+        );
+        feed(&mut a, t0, 1200, 100);
+    }
+
+    #[test]
+    fn a_lockstep_clock_is_never_judged() {
+        let t0 = Instant::now();
+        let mut a = SampleAge::new(0.02);
+        // 5 plant seconds per wall second, then a 300 ms stall of the plant.
+        for k in 0..2000u64 {
+            let stall = if k >= 1000 { 300_000 } else { 0 };
+            let now = t0 + Duration::from_micros(k * 200 + stall);
+            assert_eq!(a.judge(k * MS, now), Age::Fresh, "sample {k}");
+            a.accepted(k * MS, now);
+        }
+    }
+
+    #[test]
+    fn a_stepped_base_clock_is_re_anchored() {
+        let t0 = Instant::now();
+        let mut a = SampleAge::new(0.01);
+        feed(&mut a, t0, 0, 200);
+        // The base's clock steps 1 s back and runs on: dropped for 2·max_age, then taken.
+        let mut fresh_at = None;
+        for j in 0..100u64 {
+            let now = t0 + Duration::from_micros(200_100 + j * 1000);
+            if a.judge(j * MS, now) == Age::Fresh {
+                fresh_at = Some(j);
+                break;
+            }
+        }
+        let j = fresh_at.expect("re-anchored");
+        assert!((20..=22).contains(&j), "re-anchored after {j} ms");
+    }
+
+    #[test]
+    fn zero_disables() {
+        let t0 = Instant::now();
+        let mut a = SampleAge::new(0.0);
+        feed(&mut a, t0, 0, 200);
+        assert_eq!(a.judge(0, t0 + Duration::from_secs(5)), Age::Fresh);
+    }
+}
