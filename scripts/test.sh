@@ -8,6 +8,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 dashboards/install.sh  # the venv (dashboard, MuJoCo plant) that the cross-plant Rust tests use too
 cargo build --release --workspace --bins
+scripts/install-zenohd.sh  # zenohd 1.10.2 for the TLS/ACL tests (tls_acl, netns_zenohd); no-op when installed
 cargo test --release --workspace
 WMR_DASHBOARD_NO_BUILD=1 dashboards/test.sh
 (cd sim-plant/mujoco && "${WMR_VENV:-$OLDPWD/.venv}/bin/python" -m pytest -ra tests)  # MuJoCo plant (installed by dashboards/install.sh)

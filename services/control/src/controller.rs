@@ -271,15 +271,13 @@ impl Controller {
         })
     }
 
-    /// Restore a checkpoint (shape-, range- and finiteness-checked; nothing changes on error).
-    /// The learned parameters take effect at once; the slip and e_I priors at the next step,
-    /// if the checkpoint is recent enough then (`warm_start_max_age_s`) and the controller has
-    /// not stepped since it was built or reset.
+    /// Restore a checkpoint (shape-, range- and finiteness-checked against the configuration
+    /// by [`crate::learned_bounds::check_learned`]; nothing changes on error, and the error
+    /// names the field and value). The learned parameters take effect at once; the slip and
+    /// e_I priors at the next step, if the checkpoint is recent enough then
+    /// (`warm_start_max_age_s`) and the controller has not stepped since it was built or reset.
     pub fn load_learned(&mut self, l: &Learned) -> Result<(), ConfigError> {
-        let pair_ok = |p: &Option<[f64; 2]>| p.is_none_or(|p| p.iter().all(|v| v.is_finite()));
-        if !pair_ok(&l.asmc_k_hat) || !pair_ok(&l.slip) || !pair_ok(&l.e_i) {
-            return Err(ConfigError::Shape("non-finite warm-start state".into()));
-        }
+        crate::learned_bounds::check_learned(l, &self.cfg)?;
         let kind = self.cfg.kind;
         match &mut self.law {
             Law::Hinf(f) => {

@@ -17,6 +17,7 @@ pub mod estimator;
 pub mod flags;
 pub mod fwnn;
 pub mod kinematic;
+pub mod learned_bounds;
 pub mod observer;
 pub mod robust;
 pub mod sample_clock;

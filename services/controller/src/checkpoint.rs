@@ -18,14 +18,20 @@ pub fn path(dir: &Path, robot: &str) -> PathBuf {
     dir.join(format!("{robot}.fwnn.json"))
 }
 
-/// Writes `weights` to `file` atomically.
+/// Writes `weights` to `file` atomically: to a temporary file, flushed to disk (`fsync`) so
+/// that the rename can never publish a file whose data a power loss would leave empty or torn,
+/// then renamed over `file`.
 pub fn save(file: &Path, weights: &Learned) -> std::io::Result<()> {
+    use std::io::Write;
     if let Some(parent) = file.parent() {
         std::fs::create_dir_all(parent)?;
     }
     let tmp = file.with_extension("json.tmp");
     let text = serde_json::to_string(weights).map_err(std::io::Error::other)?;
-    std::fs::write(&tmp, text)?;
+    let mut f = std::fs::File::create(&tmp)?;
+    f.write_all(text.as_bytes())?;
+    f.sync_all()?;
+    drop(f);
     std::fs::rename(&tmp, file)
 }
 

@@ -134,10 +134,26 @@ pub fn zenoh_config(args: &ZenohArgs, role: Role) -> Result<zenoh::Config, LinkE
         )?;
     }
     if !args.zenoh_insecure {
-        for key in ["listen/endpoints", "connect/endpoints"] {
+        let mode: String = config
+            .get_json("mode")
+            .ok()
+            .and_then(|j| serde_json::from_str(&j).ok())
+            .unwrap_or_else(|| "peer".into());
+        // A client listens on nothing, whatever the (default) listen endpoints say.
+        let keys: &[&str] = if mode == "client" {
+            &["connect/endpoints"]
+        } else {
+            &["listen/endpoints", "connect/endpoints"]
+        };
+        for key in keys {
             let json = config.get_json(key).unwrap_or_default();
             let value: serde_json::Value = serde_json::from_str(&json).unwrap_or_default();
-            check_endpoints(&value).map_err(LinkError::Config)?;
+            // Per-mode lists: only the active mode's.
+            let active = match &value {
+                serde_json::Value::Object(m) => m.get(&mode).cloned().unwrap_or_default(),
+                v => v.clone(),
+            };
+            check_endpoints(&active).map_err(|e| LinkError::Config(format!("{key}: {e}")))?;
         }
     }
     Ok(config)
