@@ -8,7 +8,9 @@
 //! samples, its minimum (allowed to creep up by [`CREEP`] to follow clock drift) being the
 //! transport delay of a sample that waited for nothing. A sample whose offset exceeds it by
 //! more than `max_age` waited that long somewhere (in a socket buffer while the controller was
-//! frozen) and is dropped.
+//! frozen) and is dropped. Only a sample that continues the stream (stamped after the last
+//! accepted one, by less than [`CONTINUES_NS`]) is judged: a base that restarted its clock
+//! is a new stream, not a backlog.
 //!
 //! The rule needs the base's clock to run at wall-clock rate (a real base, a real-time
 //! simulator): it is applied only while the plant clock's rate measured over accepted samples
@@ -25,6 +27,8 @@ pub const CREEP: f64 = 1e-3;
 pub const RATE_TOLERANCE: f64 = 0.2;
 /// The rate is measured over accepted samples at least this far apart [s, wall].
 const RATE_SPAN_S: f64 = 0.05;
+/// A sample continues the stream when stamped this little after the last accepted one [ns].
+pub const CONTINUES_NS: u64 = 1_000_000_000;
 
 /// What [`SampleAge::judge`] decided.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -46,6 +50,7 @@ pub struct SampleAge {
     rate_base: Option<(u64, Instant)>,
     rate: Option<f64>,
     dropping_since: Option<Instant>,
+    last_t_ns: Option<u64>,
 }
 
 impl SampleAge {
@@ -58,6 +63,7 @@ impl SampleAge {
             rate_base: None,
             rate: None,
             dropping_since: None,
+            last_t_ns: None,
         }
     }
 
@@ -73,6 +79,12 @@ impl SampleAge {
             return Age::Fresh;
         };
         if self.max_age_s <= 0.0 || (rate - 1.0).abs() > RATE_TOLERANCE {
+            return Age::Fresh;
+        }
+        let continues = self
+            .last_t_ns
+            .is_some_and(|last| t_ns > last && t_ns - last <= CONTINUES_NS);
+        if !continues {
             return Age::Fresh;
         }
         let offset = self.offset(t_ns, now);
@@ -97,6 +109,7 @@ impl SampleAge {
     /// Learns from a sample stamped `t_ns`, arrived at `now`, that was accepted.
     pub fn accepted(&mut self, t_ns: u64, now: Instant) {
         self.dropping_since = None;
+        self.last_t_ns = Some(t_ns);
         let offset = self.offset(t_ns, now);
         let floor = self
             .anchor
@@ -181,21 +194,34 @@ mod tests {
     }
 
     #[test]
-    fn a_stepped_base_clock_is_re_anchored() {
+    fn a_base_clock_that_stood_still_is_re_anchored() {
         let t0 = Instant::now();
         let mut a = SampleAge::new(0.01);
         feed(&mut a, t0, 0, 200);
-        // The base's clock steps 1 s back and runs on: dropped for 2·max_age, then taken.
+        // The base's clock stood still for a second (its own stall) and runs on from where it
+        // was: its samples look a second old; dropped for 2·max_age, then taken.
         let mut fresh_at = None;
         for j in 0..100u64 {
-            let now = t0 + Duration::from_micros(200_100 + j * 1000);
-            if a.judge(j * MS, now) == Age::Fresh {
+            let now = t0 + Duration::from_micros(1_200_100 + j * 1000);
+            if a.judge((200 + j) * MS, now) == Age::Fresh {
                 fresh_at = Some(j);
                 break;
             }
         }
         let j = fresh_at.expect("re-anchored");
         assert!((20..=22).contains(&j), "re-anchored after {j} ms");
+    }
+
+    #[test]
+    fn a_base_that_restarted_its_clock_is_not_a_backlog() {
+        let t0 = Instant::now();
+        let mut a = SampleAge::new(0.02);
+        feed(&mut a, t0, 1000, 200);
+        // Two seconds later a new base starts from 0.
+        let now = t0 + Duration::from_secs(3);
+        assert_eq!(a.judge(0, now), Age::Fresh);
+        a.accepted(0, now);
+        assert_eq!(a.judge(MS, now + Duration::from_millis(1)), Age::Fresh);
     }
 
     #[test]
