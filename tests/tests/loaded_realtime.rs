@@ -127,6 +127,10 @@ fn twenty_real_time_runs_of_the_default_config_under_a_cpu_hog_neither_diverge_n
         y[RUNS / 2],
         y[RUNS - 1]
     );
+    // Measured: median 1.0e-5 m; worst 7.8e-3 m in a run with 44 % deadline misses (other
+    // test suites running beside it).
+    assert!(y[RUNS / 2] < 3e-5, "median max |y_e| {:.2e} m", y[RUNS / 2]);
+    assert!(y[RUNS - 1] < 3e-2, "worst max |y_e| {:.2e} m", y[RUNS - 1]);
     let st = ctrl.stop(UP);
     assert!(st.is_some_and(|s| s.success()), "controller exit {st:?}");
     let st = planner.stop(UP);
