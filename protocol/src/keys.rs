@@ -77,9 +77,11 @@ pub fn truth(robot: &str) -> String {
 pub fn controller_alive(robot: &str, id: &str) -> String {
     key(robot, &format!("alive/controller/{id}"))
 }
-/// Every controller's liveliness token for `robot` (`wmr/<robot>/alive/controller/*`).
+/// Every controller's liveliness token for `robot` (`wmr/<robot>/alive/controller/**`: it
+/// also matches the id-less token of protocol-v3 controllers before issue 12, which
+/// [`controller_id_of`] does not take as an identity).
 pub fn controllers_alive(robot: &str) -> String {
-    key(robot, "alive/controller/*")
+    key(robot, "alive/controller/**")
 }
 /// The controller instance id of a token key `wmr/<robot>/alive/controller/<id>`.
 pub fn controller_id_of(token_key: &str) -> Option<&str> {

@@ -28,12 +28,17 @@ pub fn scenario(name: &str) -> PathBuf {
     workspace_root().join(format!("sim-plant/scenarios/{name}.toml"))
 }
 
-/// A binary of the workspace, next to the running executable (`target/<profile>/`).
+/// A binary of the workspace, next to the running executable (`target/<profile>/`), or in
+/// `$WMR_BIN_DIR` when set (to run the cross-process tests against other builds, e.g. the
+/// binaries of an earlier commit: what a test shows failing before a fix).
 pub fn bin(name: &str) -> PathBuf {
     let exe = std::env::current_exe().expect("current exe");
     let mut dir = exe.parent().expect("exe dir").to_path_buf();
     if dir.ends_with("deps") {
         dir.pop();
+    }
+    if let Some(d) = std::env::var_os("WMR_BIN_DIR") {
+        dir = PathBuf::from(d);
     }
     let path = dir.join(name);
     assert!(
