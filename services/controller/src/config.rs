@@ -48,8 +48,8 @@ pub struct ServiceSettings {
     pub reference_burst: u32,
     /// Config queries answered per second at most (burst of 10) [1/s].
     pub query_rate_max: f64,
-    /// The control thread woke this much later than due: the process was frozen or starved;
-    /// logged and the controller's dynamic state restarted at the next sample [s].
+    /// The watchdog thread woke this much later than due: the process was frozen or
+    /// starved; counted and logged [s].
     pub stall_s: f64,
 }
 

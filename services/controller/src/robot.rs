@@ -76,9 +76,7 @@ pub struct RobotLoop {
     sample_age: SampleAge,
     reference_max_lead_ns: u64,
     reference_stale_ns: u64,
-    /// The control thread found the process frozen or starved: the controller's dynamic
-    /// state is restarted at the next accepted sample.
-    stalled: bool,
+    /// Times the watchdog thread found the process frozen or starved.
     stalls: u64,
     logs: Logs,
     reference: ReferenceTrack,
@@ -116,6 +114,7 @@ struct Logs {
     fault: LogBudget,
     stream: LogBudget,
     stale: LogBudget,
+    stall: LogBudget,
 }
 
 impl Logs {
@@ -127,6 +126,7 @@ impl Logs {
             fault: LogBudget::new(LOG_EVERY),
             stream: LogBudget::new(LOG_EVERY),
             stale: LogBudget::new(LOG_EVERY),
+            stall: LogBudget::new(LOG_EVERY),
         }
     }
 }
@@ -155,7 +155,6 @@ impl RobotLoop {
             sample_age: SampleAge::new(s.max_sample_age_s),
             reference_max_lead_ns: (s.reference_max_lead_s * 1e9) as u64,
             reference_stale_ns: (s.reference_stale_s * 1e9) as u64,
-            stalled: false,
             stalls: 0,
             logs: Logs::new(),
             reference: ReferenceTrack::new(s.reference_stale_s, s.reference_ramp_s),
@@ -390,10 +389,6 @@ impl RobotLoop {
         self.sensor_restart_allowed = false;
         self.counters.sensor_accepted += 1;
         self.sample_age.accepted(sample.t_ns, now);
-        if std::mem::take(&mut self.stalled) {
-            // Frozen or starved: the dynamic state is as old as the stall.
-            self.controller.reset();
-        }
 
         // A gap on the plant clock longer than the watchdog and than the longest interval the
         // controller integrates over (`controller.dt_max`), or time running backwards, means
@@ -574,13 +569,17 @@ impl RobotLoop {
         self.last_sample_at.map(|t| t + self.watchdog)
     }
 
-    /// The control thread woke `late` after it was due: this process was frozen or starved.
-    /// The dynamic state restarts at the next accepted sample (its soft start ramps the
-    /// torque in from zero); the stall is counted and logged.
+    /// The watchdog thread woke `late` after it was due: this process was frozen or starved.
+    /// Counted and logged. What the stall means for the control state is the plant clock's
+    /// to say: the samples queued meanwhile are dropped as a backlog, and the next accepted
+    /// one shows a gap on the plant clock, which resets the dynamic state (soft start from
+    /// zero torque) if it is longer than max(watchdog, `controller.dt_max`). A starved
+    /// controller under a lockstep simulator, whose clock waited for it, resets nothing.
     pub fn on_stall(&mut self, late: Duration) {
-        self.stalled = true;
         self.stalls += 1;
-        tracing::warn!(robot = %self.robot, late_ms = late.as_secs_f64() * 1e3, stalls = self.stalls, "controller stalled (frozen or starved): state restarts at the next sample");
+        if let Some(suppressed) = self.logs.stall.allow(Instant::now()) {
+            tracing::warn!(robot = %self.robot, late_ms = late.as_secs_f64() * 1e3, stalls = self.stalls, suppressed, "controller stalled (frozen or starved)");
+        }
     }
 
     /// Stalls noticed since start.
