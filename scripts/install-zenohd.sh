@@ -14,4 +14,7 @@ for z in "${WMR_ZENOHD:-}" "$(command -v zenohd || true)" "$HOME/.cargo/bin/zeno
     fi
 done
 echo "installing zenohd $want with cargo install (several minutes)" >&2
-cargo install --locked "zenohd@$want"
+# Only the transports this project uses (tcp, tls, unix sockets): QUIC, WebSocket, UDP, serial
+# and compression would double the build.
+cargo install --locked "zenohd@$want" --no-default-features \
+    --features zenoh/transport_tcp,zenoh/transport_tls,zenoh/transport_unixsock-stream

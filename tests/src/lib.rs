@@ -105,16 +105,18 @@ impl Rig {
         rig
     }
 
-    /// Restarts the controller with the same configuration (after a kill) and waits for it.
+    /// Restarts the controller with the same configuration (after a kill) and waits for the
+    /// new one's token (a new id: the killed one's may still be visible for a moment).
     pub fn restart_controller(&mut self, robot: &str) {
+        let key = wmr_protocol::keys::controllers_alive(robot);
+        let before = self.rec.alive_keys(&key);
         self.controller = Some(start_controller(
             &self.endpoint,
             &["--config", self.config.to_str().unwrap()],
             &self.log,
         ));
         assert!(
-            self.rec
-                .wait_alive(&wmr_protocol::keys::controllers_alive(robot), UP),
+            self.rec.wait_new_alive(&key, &before, UP),
             "restarted controller up"
         );
     }

@@ -66,7 +66,11 @@ fn storm(endpoint: String, stop: Arc<AtomicBool>, sent: Arc<AtomicU64>) {
 /// One real-time run of `r2`: (deadline-miss ratio, round-trip p50 [µs], p99 [µs]).
 fn run_r2(rig: &Rig) -> (f64, f64, f64) {
     let run = finish_plant(
-        rig.plant("r2", "paper-circle-slip", &["--clock", "realtime", "--duration-s", "3"]),
+        rig.plant(
+            "r2",
+            "paper-circle-slip",
+            &["--clock", "realtime", "--duration-s", "3"],
+        ),
         Duration::from_secs(60),
     );
     assert!(run.success(), "r2 plant failed: {}", run.stdout);

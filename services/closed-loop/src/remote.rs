@@ -118,6 +118,39 @@ impl WireRecorder {
         })
     }
 
+    /// The keys of the liveliness tokens matching `key` now.
+    pub fn alive_keys(&self, key: &str) -> Vec<String> {
+        self.rt.block_on(async {
+            let mut keys = Vec::new();
+            if let Ok(replies) = self
+                .session
+                .liveliness()
+                .get(key)
+                .timeout(Duration::from_millis(500))
+                .await
+            {
+                while let Ok(reply) = replies.recv_async().await {
+                    if let Ok(s) = reply.result() {
+                        keys.push(s.key_expr().as_str().to_string());
+                    }
+                }
+            }
+            keys
+        })
+    }
+
+    /// Waits until a liveliness token matching `key` that is not in `known` appears.
+    pub fn wait_new_alive(&self, key: &str, known: &[String], timeout: Duration) -> bool {
+        let deadline = Instant::now() + timeout;
+        while Instant::now() < deadline {
+            if self.alive_keys(key).iter().any(|k| !known.contains(k)) {
+                return true;
+            }
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        false
+    }
+
     /// Waits until the controller and the planner of `robot` are both up.
     pub fn wait_controller_and_planner(&self, robot: &str, timeout: Duration) -> bool {
         self.wait_alive(&keys::controllers_alive(robot), timeout)

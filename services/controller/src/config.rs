@@ -41,9 +41,11 @@ pub struct ServiceSettings {
     /// A reference stamped further than this ahead of the robot's clock is refused [s]
     /// (at least the planner's horizon).
     pub reference_max_lead_s: f64,
-    /// References accepted per second at most, over a burst of `reference_burst` [1/s];
-    /// beyond, they are dropped before taking the robot's lock (counted, logged rate-limited).
-    pub reference_rate_max: f64,
+    /// References accepted per accepted sensor sample at most, over a burst of
+    /// `reference_burst` [1]: the budget follows the robot's own clock (a lockstep simulator
+    /// ten times faster than real time gets ten times the references a second); beyond it,
+    /// references are dropped before taking the robot's lock (counted, logged rate-limited).
+    pub references_per_sample: f64,
     /// Burst size of the reference rate limit (a planner's first horizon comes at once) [1].
     pub reference_burst: u32,
     /// Config queries answered per second at most (burst of 10) [1/s].
@@ -67,7 +69,7 @@ impl Default for ServiceSettings {
             checkpoint_period_s: 1.0,
             max_sample_age_s: 0.02,
             reference_max_lead_s: 2.0,
-            reference_rate_max: 5000.0,
+            references_per_sample: 4.0,
             reference_burst: 8192,
             query_rate_max: 20.0,
             stall_s: 0.05,
@@ -181,7 +183,7 @@ impl ServiceConfig {
             ("service.reference_ramp_s", s.reference_ramp_s),
             ("service.checkpoint_period_s", s.checkpoint_period_s),
             ("service.reference_max_lead_s", s.reference_max_lead_s),
-            ("service.reference_rate_max", s.reference_rate_max),
+            ("service.references_per_sample", s.references_per_sample),
             ("service.query_rate_max", s.query_rate_max),
             ("service.stall_s", s.stall_s),
         ];

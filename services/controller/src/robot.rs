@@ -75,7 +75,6 @@ pub struct RobotLoop {
     reference_seq: StreamGuard,
     sample_age: SampleAge,
     reference_max_lead_ns: u64,
-    reference_stale_ns: u64,
     /// Times the watchdog thread found the process frozen or starved.
     stalls: u64,
     logs: Logs,
@@ -154,7 +153,6 @@ impl RobotLoop {
             reference_seq: StreamGuard::new(REFERENCE_WINDOW),
             sample_age: SampleAge::new(s.max_sample_age_s),
             reference_max_lead_ns: (s.reference_max_lead_s * 1e9) as u64,
-            reference_stale_ns: (s.reference_stale_s * 1e9) as u64,
             stalls: 0,
             logs: Logs::new(),
             reference: ReferenceTrack::new(s.reference_stale_s, s.reference_ramp_s),
@@ -263,9 +261,12 @@ impl RobotLoop {
         if let Err(e) = self.limits.check_reference(&r) {
             return self.reject_invalid(Stream::Reference, &e);
         }
-        // Plausible against the robot's clock: from the future is refused, older than the
-        // stale time reported as stale. Before the first sample the clock is unknown: what
-        // is then held beyond the lead of the first sample's time is dropped with it.
+        // Plausible against the robot's clock: further ahead than the lead is refused as from
+        // the future, further behind than the same bound as stale (a planner that lags by
+        // less, e.g. behind a lockstep simulator faster than real time, is still taken: the
+        // track uses the newest reference at or before the robot's time). Before the first
+        // sample the clock is unknown: what is then held beyond the lead of the first
+        // sample's time is dropped with it.
         let robot_t = self.last_sample.map_or(0, |s| s.t_ns);
         let ahead = r.t_ns.saturating_sub(robot_t);
         if self.last_sample.is_some() && ahead > self.reference_max_lead_ns {
@@ -278,11 +279,11 @@ impl RobotLoop {
             return self.reject_invalid(Stream::Reference, &e);
         }
         let behind = robot_t.saturating_sub(r.t_ns);
-        if behind > self.reference_stale_ns {
+        if behind > self.reference_max_lead_ns {
             let e = ValidationError::Stale {
                 what: "reference",
                 age_ns: behind,
-                max_ns: self.reference_stale_ns,
+                max_ns: self.reference_max_lead_ns,
             };
             return self.reject_invalid(Stream::Reference, &e);
         }
@@ -577,6 +578,7 @@ impl RobotLoop {
     /// controller under a lockstep simulator, whose clock waited for it, resets nothing.
     pub fn on_stall(&mut self, late: Duration) {
         self.stalls += 1;
+        self.sample_age.on_stall();
         if let Some(suppressed) = self.logs.stall.allow(Instant::now()) {
             tracing::warn!(robot = %self.robot, late_ms = late.as_secs_f64() * 1e3, stalls = self.stalls, suppressed, "controller stalled (frozen or starved)");
         }

@@ -16,8 +16,11 @@
 //! simulator): it is applied only while the plant clock's rate measured over accepted samples
 //! is within [`RATE_TOLERANCE`] of 1. A lockstep simulator's clock runs at whatever rate the
 //! loop reaches and has at most one sample in flight, so it has no backlog to drop. If
-//! samples have been dropped for longer than `2 · max_age` without one being accepted, the
-//! estimate re-anchors on the current sample (a base whose clock stepped).
+//! samples have been dropped for longer than `2 · max_age` of wall time, *arriving at the
+//! base's own pace* (their stamps advancing no faster than twice the wall clock), the
+//! estimate re-anchors on the current sample: a base whose clock stood still and runs on. A
+//! backlog drains much faster than that (a second of samples in milliseconds), and a stall of
+//! this process while draining it restarts the count ([`SampleAge::on_stall`]).
 
 use std::time::{Duration, Instant};
 
@@ -49,7 +52,8 @@ pub struct SampleAge {
     /// (t_ns, arrival) of the sample the rate is measured from.
     rate_base: Option<(u64, Instant)>,
     rate: Option<f64>,
-    dropping_since: Option<Instant>,
+    /// When the current run of drops began, and the first dropped stamp.
+    dropping_since: Option<(Instant, u64)>,
     last_t_ns: Option<u64>,
 }
 
@@ -94,8 +98,10 @@ impl SampleAge {
             self.dropping_since = None;
             return Age::Fresh;
         }
-        let since = *self.dropping_since.get_or_insert(now);
-        if now.saturating_duration_since(since) > Duration::from_secs_f64(2.0 * self.max_age_s) {
+        let (since, t0) = *self.dropping_since.get_or_insert((now, t_ns));
+        let wall = now.saturating_duration_since(since);
+        let at_base_pace = (t_ns.saturating_sub(t0) as f64) * 1e-9 <= 2.0 * wall.as_secs_f64();
+        if wall > Duration::from_secs_f64(2.0 * self.max_age_s) && at_base_pace {
             // Dropping for this long: the base's clock stepped, not a backlog.
             self.anchor = None;
             self.rate = None;
@@ -104,6 +110,12 @@ impl SampleAge {
             return Age::Fresh;
         }
         Age::Stale(age)
+    }
+
+    /// This process was frozen or starved: a run of drops starts counting afresh (the time
+    /// it stood still says nothing about the base's clock).
+    pub fn on_stall(&mut self) {
+        self.dropping_since = None;
     }
 
     /// Learns from a sample stamped `t_ns`, arrived at `now`, that was accepted.
@@ -178,6 +190,28 @@ mod tests {
             "{dropped} of the 1000 queued samples dropped"
         );
         feed(&mut a, t0, 1200, 100);
+    }
+
+    #[test]
+    fn a_second_stall_while_draining_the_backlog_lets_none_of_it_through() {
+        let t0 = Instant::now();
+        let mut a = SampleAge::new(0.02);
+        feed(&mut a, t0, 0, 200);
+        let resume = t0 + Duration::from_micros(1_200_100);
+        let mut answered = 0;
+        for k in 200..1200u64 {
+            // Half-way through the drain, stalled for 60 ms.
+            let stall = if k >= 700 { 60_000 } else { 0 };
+            if k == 700 {
+                a.on_stall();
+            }
+            let now = resume + Duration::from_micros((k - 200) * 2 + stall);
+            if a.judge(k * MS, now) == Age::Fresh {
+                answered += 1;
+                a.accepted(k * MS, now);
+            }
+        }
+        assert!(answered <= 30, "{answered} backlog samples answered");
     }
 
     #[test]

@@ -11,7 +11,8 @@
 //! Identity and exclusivity: the liveliness token is `wmr/<robot>/alive/controller/<zid>`
 //! and every `torque`, `slip` and `status` put carries the session id (`zid`) as its
 //! attachment, so a base binds to one controller and ignores any other publisher. A second
-//! controller for a robot already served refuses to start; two started at once both see the
+//! controller for a robot already served refuses to start (after waiting 1 s for the other's
+//! token to go away: a restart right after a crash); two started at once both see the
 //! other's token and the one with the greater id stops ([`Service::conflict`]).
 //!
 //! Inputs a peer controls: a payload on a key other than the robot's own (a wildcard put) is
@@ -104,6 +105,7 @@ struct Budgets {
     query: Mutex<(TokenBucket, LogBudget)>,
     reference_dropped: AtomicU64,
     query_dropped: AtomicU64,
+    references_per_sample: f64,
 }
 
 /// One served robot: its loop and its publishers.
@@ -132,8 +134,18 @@ impl Robot {
         if key != self.sensors_key {
             return lp.on_misrouted(true, key);
         }
+        let accepted = lp.counters().sensor_accepted;
         let out = lp.on_sensor(&sample.payload().to_bytes(), now);
         self.outputs.publish(&self.id, &out);
+        if lp.counters().sensor_accepted > accepted {
+            // The reference budget follows the robot's clock.
+            self.budgets
+                .reference
+                .lock()
+                .unwrap_or_else(|p| p.into_inner())
+                .0
+                .add(self.budgets.references_per_sample);
+        }
     }
 
     fn on_reference(&self, sample: &zenoh::sample::Sample) {
@@ -337,24 +349,38 @@ impl Service {
         let session = &self.session;
         let me = session.zid().to_string();
 
-        // Exactly one controller per robot: refuse a robot whose token is already out there.
-        let others = session
-            .liveliness()
-            .get(keys::controllers_alive(id))
-            .timeout(Duration::from_millis(300))
-            .await
-            .map_err(zerr)?;
-        while let Ok(reply) = others.recv_async().await {
-            if let Ok(sample) = reply.result() {
-                let key = sample.key_expr().as_str().to_string();
-                let other = keys::controller_id_of(&key).unwrap_or("?").to_string();
-                if other != me {
+        // Exactly one controller per robot: refuse a robot whose token is already out there,
+        // after giving it `ALREADY_SERVED_WAIT` to go away (a controller restarted right after
+        // a crash may still see the dead one's token for a moment).
+        const ALREADY_SERVED_WAIT: Duration = Duration::from_secs(1);
+        let asked = Instant::now();
+        loop {
+            let others = session
+                .liveliness()
+                .get(keys::controllers_alive(id))
+                .timeout(Duration::from_millis(300))
+                .await
+                .map_err(zerr)?;
+            let mut other = None;
+            while let Ok(reply) = others.recv_async().await {
+                if let Ok(sample) = reply.result() {
+                    let key = sample.key_expr().as_str().to_string();
+                    let who = keys::controller_id_of(&key).unwrap_or("?").to_string();
+                    if who != me {
+                        other = Some((who, key));
+                    }
+                }
+            }
+            match other {
+                None => break,
+                Some((other, key)) if asked.elapsed() >= ALREADY_SERVED_WAIT => {
                     return Err(ServeError::AlreadyServed {
                         robot: id.to_string(),
                         other,
                         key,
                     });
                 }
+                Some(_) => tokio::time::sleep(Duration::from_millis(100)).await,
             }
         }
 
@@ -376,7 +402,7 @@ impl Service {
             },
             budgets: Budgets {
                 reference: Mutex::new((
-                    TokenBucket::new(s.reference_rate_max, s.reference_burst),
+                    TokenBucket::manual(s.reference_burst),
                     LogBudget::new(Duration::from_secs(1)),
                 )),
                 query: Mutex::new((
@@ -385,6 +411,7 @@ impl Service {
                 )),
                 reference_dropped: AtomicU64::new(0),
                 query_dropped: AtomicU64::new(0),
+                references_per_sample: s.references_per_sample,
             },
             sensors_key: keys::sensors(id),
             reference_key: keys::reference(id),

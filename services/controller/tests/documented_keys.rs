@@ -26,7 +26,8 @@ fn documented_keys() -> Vec<(String, String)> {
                     .chars()
                     .all(|c| c.is_ascii_lowercase() || c.is_ascii_digit() || c == '_' || c == '.')
                 && !chunk.ends_with(".md")
-                && !chunk.ends_with(".rs");
+                && !chunk.ends_with(".rs")
+                && !chunk.ends_with(".json5");
             if is_key {
                 keys.push((f.display().to_string(), chunk.to_string()));
             }
