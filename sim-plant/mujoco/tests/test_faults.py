@@ -134,6 +134,7 @@ class FakeLink:
     def __init__(self) -> None:
         self.torques: queue.SimpleQueue[Arrival] = queue.SimpleQueue()
         self.rejected = 0
+        self.foreign = 0
         self.samples: list[SensorSample] = []
         self.truths: list = []
 

@@ -87,7 +87,7 @@ def run(args: argparse.Namespace) -> PlantSummary:
         if link.wait_for_controller(max(0.1, args.timeout_s)) is None:
             raise lockstep.LockstepError(
                 f"no controller for robot {args.robot!r} appeared within {args.timeout_s} s "
-                f"(liveliness wmr/{args.robot}/alive/controller and its config queryable)")
+                f"(liveliness wmr/{args.robot}/alive/controller/* and its config queryable)")
         tty = sys.stderr.isatty()
         start = time.perf_counter()
         try:
@@ -123,6 +123,11 @@ def main(argv: list[str] | None = None) -> int:
         print(json.dumps(summary.as_dict()))
     if summary.diverged:
         print("wmr-mujoco-plant: the plant diverged", file=sys.stderr)
+        return 1
+    if summary.loop.clock == "realtime" and summary.loop.applied == 0:
+        # A token and a queryable are not a controller: a run nothing steered is a failure.
+        print(f"wmr-mujoco-plant: no answer from a controller was applied in {summary.loop.steps} "
+              f"periods ({summary.loop.foreign} foreign commands ignored)", file=sys.stderr)
         return 1
     return 0
 

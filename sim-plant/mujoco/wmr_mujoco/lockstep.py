@@ -99,4 +99,5 @@ def run(plant: MujocoPlant, link: PlantLink, opts: LockstepOptions,
     stats.steps_per_s = plant.k / (time.perf_counter() - start)
     stats.rtt = percentiles(rtt)
     stats.rejected = link.rejected
+    stats.foreign = link.foreign
     return stats

@@ -45,6 +45,7 @@ class Hold:
         self.tau = (0.0, 0.0)
         self.newest_applied: int | None = None
         self.applied_at: float | None = None
+        self.applied = 0
 
     def take(self, cmd: TorqueCommand, newest_sent: int, at: float) -> bool:
         """Takes a command that arrived at `at` while `newest_sent` is the newest sample sent;
@@ -59,6 +60,7 @@ class Hold:
         if fresh:
             self.newest_applied, self.applied_at = cmd.seq, at
             self.tau = (cmd.tau_l, cmd.tau_r)
+            self.applied += 1
         return fresh
 
     def torque(self, now: float) -> tuple[float, float]:
@@ -143,4 +145,6 @@ def run(plant: MujocoPlant, link: PlantLink, opts: RealtimeOptions,
     stats.wake_jitter = percentiles(jitter)
     stats.deadline_miss_ratio = (stats.late + stats.missing) / max(1, published)
     stats.rejected = link.rejected
+    stats.foreign = link.foreign
+    stats.applied = hold.applied
     return stats

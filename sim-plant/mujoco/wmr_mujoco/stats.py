@@ -41,6 +41,8 @@ class LoopStats:
     missing: int = 0
     retransmits: int = 0
     rejected: int = 0
+    foreign: int = 0
+    applied: int = 0
     wake_jitter: Percentiles | None = None
     overruns: int = 0
     deadline_miss_ratio: float | None = None
