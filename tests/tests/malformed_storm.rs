@@ -151,7 +151,8 @@ fn garbage_on_one_robot_leaves_the_other_untouched_and_is_counted() {
         if seen >= total || std::time::Instant::now() > deadline {
             break storm;
         }
-        std::thread::sleep(Duration::from_millis(20));
+        // Within the config queryable's rate limit (20/s).
+        std::thread::sleep(Duration::from_millis(100));
     };
     let counters = &storm["counters"];
     for (name, n) in &expected {

@@ -39,12 +39,13 @@ const SENSOR_WINDOW: Window = Window {
     t_unordered: false,
 };
 
-/// References: a planner publishes one per period and a horizon at once; their times are
-/// checked against the robot's clock, not against each other.
+/// References: a planner publishes one per period and a horizon at once, each later than the
+/// last (a re-sent window comes with earlier times and is refused here rather than by the
+/// track); their times are also checked against the robot's clock.
 const REFERENCE_WINDOW: Window = Window {
     max_seq_step: 1 << 16,
     max_t_step_ns: 60_000_000_000,
-    t_unordered: true,
+    t_unordered: false,
 };
 
 /// One log line per this on each path a peer can trigger.

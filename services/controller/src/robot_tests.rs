@@ -138,13 +138,15 @@ fn references_ahead_of_the_clock_are_used_at_their_own_time() {
         );
         assert_eq!(lp.mode().1, ModeReason::None, "fresh at sample {k}");
     }
-    // A reference not after the newest one held is refused (counted, not stored).
+    // A reference not after the newest one held is refused (counted, not stored): by the
+    // stream's window, before the track sees it.
     lp.on_reference(&encode(&ReferenceSample {
         seq: 60,
         t_ns: 10,
         ..Default::default()
     }));
-    assert_eq!(lp.counters().out_of_range, 1);
+    assert_eq!(lp.counters().stale_sequence, 1);
+    assert_eq!(lp.counters().reference_accepted, 50);
 }
 
 #[test]

@@ -26,10 +26,13 @@ use std::time::{Duration, Instant};
 
 /// How fast the minimum offset may rise to follow a drifting clock [s/s].
 pub const CREEP: f64 = 1e-3;
-/// The plant clock counts as real-time when its rate is within this of 1.
-pub const RATE_TOLERANCE: f64 = 0.2;
-/// The rate is measured over accepted samples at least this far apart [s, wall].
-const RATE_SPAN_S: f64 = 0.05;
+/// The plant clock counts as real-time when its rate is within this of 1 (a real base's
+/// clock is within 1e-4; a lockstep simulator's rate wanders far more than this over half a
+/// second, even when it happens to average 1).
+pub const RATE_TOLERANCE: f64 = 0.02;
+/// The rate is measured over accepted samples at least this far apart [s, wall] (a
+/// millisecond of stamp jitter is then 0.2 % of it).
+const RATE_SPAN_S: f64 = 0.5;
 /// A sample continues the stream when stamped this little after the last accepted one [ns].
 pub const CONTINUES_NS: u64 = 1_000_000_000;
 
@@ -55,6 +58,8 @@ pub struct SampleAge {
     /// When the current run of drops began, and the first dropped stamp.
     dropping_since: Option<(Instant, u64)>,
     last_t_ns: Option<u64>,
+    /// The stamp of the last sample dropped.
+    last_dropped: Option<u64>,
 }
 
 impl SampleAge {
@@ -68,6 +73,7 @@ impl SampleAge {
             rate: None,
             dropping_since: None,
             last_t_ns: None,
+            last_dropped: None,
         }
     }
 
@@ -91,6 +97,12 @@ impl SampleAge {
         if !continues {
             return Age::Fresh;
         }
+        if self.last_dropped == Some(t_ns) {
+            // The same sample again: a base that waits for its answer and retransmits (a
+            // lockstep simulator), not a queue. A backlog holds each sample once.
+            self.forget();
+            return Age::Fresh;
+        }
         let offset = self.offset(t_ns, now);
         let floor = anchor + CREEP * now.saturating_duration_since(at).as_secs_f64();
         let age = offset - floor;
@@ -103,13 +115,20 @@ impl SampleAge {
         let at_base_pace = (t_ns.saturating_sub(t0) as f64) * 1e-9 <= 2.0 * wall.as_secs_f64();
         if wall > Duration::from_secs_f64(2.0 * self.max_age_s) && at_base_pace {
             // Dropping for this long: the base's clock stepped, not a backlog.
-            self.anchor = None;
-            self.rate = None;
-            self.rate_base = None;
-            self.dropping_since = None;
+            self.forget();
             return Age::Fresh;
         }
+        self.last_dropped = Some(t_ns);
         Age::Stale(age)
+    }
+
+    /// Starts the estimate afresh (re-anchors on the next sample).
+    fn forget(&mut self) {
+        self.anchor = None;
+        self.rate = None;
+        self.rate_base = None;
+        self.dropping_since = None;
+        self.last_dropped = None;
     }
 
     /// This process was frozen or starved: a run of drops starts counting afresh (the time
@@ -171,13 +190,13 @@ mod tests {
     fn a_backlog_after_a_freeze_is_dropped_and_fresh_samples_are_not() {
         let t0 = Instant::now();
         let mut a = SampleAge::new(0.02);
-        feed(&mut a, t0, 0, 200);
+        feed(&mut a, t0, 0, 1000);
         assert!((a.rate().unwrap() - 1.0).abs() < 1e-3);
-        // Frozen from sample 200 to 1200: the queued samples all arrive at 1.2 s.
-        let resume = t0 + Duration::from_micros(1_200_100);
+        // Frozen from sample 1000 to 2000: the queued samples all arrive at 2 s.
+        let resume = t0 + Duration::from_micros(2_000_100);
         let mut dropped = 0;
-        for k in 200..1200 {
-            match a.judge(k * MS, resume + Duration::from_micros(k - 200)) {
+        for k in 1000..2000 {
+            match a.judge(k * MS, resume + Duration::from_micros(k - 1000)) {
                 Age::Stale(age) => {
                     assert!(age > 0.02);
                     dropped += 1;
@@ -189,23 +208,23 @@ mod tests {
             dropped >= 975,
             "{dropped} of the 1000 queued samples dropped"
         );
-        feed(&mut a, t0, 1200, 100);
+        feed(&mut a, t0, 2000, 100);
     }
 
     #[test]
     fn a_second_stall_while_draining_the_backlog_lets_none_of_it_through() {
         let t0 = Instant::now();
         let mut a = SampleAge::new(0.02);
-        feed(&mut a, t0, 0, 200);
-        let resume = t0 + Duration::from_micros(1_200_100);
+        feed(&mut a, t0, 0, 1000);
+        let resume = t0 + Duration::from_micros(2_000_100);
         let mut answered = 0;
-        for k in 200..1200u64 {
+        for k in 1000..2000u64 {
             // Half-way through the drain, stalled for 60 ms.
-            let stall = if k >= 700 { 60_000 } else { 0 };
-            if k == 700 {
+            let stall = if k >= 1500 { 60_000 } else { 0 };
+            if k == 1500 {
                 a.on_stall();
             }
-            let now = resume + Duration::from_micros((k - 200) * 2 + stall);
+            let now = resume + Duration::from_micros((k - 1000) * 2 + stall);
             if a.judge(k * MS, now) == Age::Fresh {
                 answered += 1;
                 a.accepted(k * MS, now);
@@ -231,13 +250,13 @@ mod tests {
     fn a_base_clock_that_stood_still_is_re_anchored() {
         let t0 = Instant::now();
         let mut a = SampleAge::new(0.01);
-        feed(&mut a, t0, 0, 200);
+        feed(&mut a, t0, 0, 1000);
         // The base's clock stood still for a second (its own stall) and runs on from where it
         // was: its samples look a second old; dropped for 2·max_age, then taken.
         let mut fresh_at = None;
         for j in 0..100u64 {
-            let now = t0 + Duration::from_micros(1_200_100 + j * 1000);
-            if a.judge((200 + j) * MS, now) == Age::Fresh {
+            let now = t0 + Duration::from_micros(2_000_100 + j * 1000);
+            if a.judge((1000 + j) * MS, now) == Age::Fresh {
                 fresh_at = Some(j);
                 break;
             }
@@ -250,19 +269,30 @@ mod tests {
     fn a_base_that_restarted_its_clock_is_not_a_backlog() {
         let t0 = Instant::now();
         let mut a = SampleAge::new(0.02);
-        feed(&mut a, t0, 1000, 200);
+        feed(&mut a, t0, 1000, 1000);
         // Two seconds later a new base starts from 0.
-        let now = t0 + Duration::from_secs(3);
+        let now = t0 + Duration::from_secs(4);
         assert_eq!(a.judge(0, now), Age::Fresh);
         a.accepted(0, now);
         assert_eq!(a.judge(MS, now + Duration::from_millis(1)), Age::Fresh);
     }
 
     #[test]
+    fn a_retransmitted_sample_is_a_waiting_base_not_a_backlog() {
+        let t0 = Instant::now();
+        let mut a = SampleAge::new(0.02);
+        feed(&mut a, t0, 0, 1000);
+        let late = t0 + Duration::from_millis(1100);
+        assert!(matches!(a.judge(1000 * MS, late), Age::Stale(_)));
+        let again = late + Duration::from_millis(20);
+        assert_eq!(a.judge(1000 * MS, again), Age::Fresh, "the retransmission");
+    }
+
+    #[test]
     fn zero_disables() {
         let t0 = Instant::now();
         let mut a = SampleAge::new(0.0);
-        feed(&mut a, t0, 0, 200);
+        feed(&mut a, t0, 0, 1000);
         assert_eq!(a.judge(0, t0 + Duration::from_secs(5)), Age::Fresh);
     }
 }
