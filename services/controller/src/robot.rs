@@ -75,6 +75,9 @@ pub struct RobotLoop {
     sensor_seq: StreamGuard,
     reference_seq: StreamGuard,
     sample_age: SampleAge,
+    /// A sample was dropped as a backlog and not yet counted: counted when the next sample is
+    /// another one, forgotten when it is the same one sent again (a base that waits).
+    stale_pending: bool,
     reference_max_lead_ns: u64,
     /// Times the watchdog thread found the process frozen or starved.
     stalls: u64,
@@ -153,6 +156,7 @@ impl RobotLoop {
             sensor_seq: StreamGuard::new(SENSOR_WINDOW),
             reference_seq: StreamGuard::new(REFERENCE_WINDOW),
             sample_age: SampleAge::new(s.max_sample_age_s),
+            stale_pending: false,
             reference_max_lead_ns: (s.reference_max_lead_s * 1e9) as u64,
             stalls: 0,
             logs: Logs::new(),
@@ -360,15 +364,15 @@ impl RobotLoop {
         // A sample that waited in a queue (a backlog after this process was frozen) is
         // dropped unanswered: the base has moved on, and stepping a second of old samples
         // would send it a burst of stale commands.
-        if let Age::Stale(age_s) = self.sample_age.judge(sample.t_ns, now) {
-            let e = ValidationError::Stale {
-                what: "sensor sample (queued while the controller was not running)",
-                age_ns: (age_s * 1e9) as u64,
-                max_ns: 0,
-            };
-            self.counters.reject(RejectReason::from(&e));
+        let age = self.sample_age.judge(sample.t_ns, now);
+        let stale_before = std::mem::take(&mut self.stale_pending);
+        if stale_before && age != Age::Retransmitted {
+            self.counters.reject(RejectReason::StaleSequence);
+        }
+        if let Age::Stale(age_s) = age {
+            self.stale_pending = true;
             if let Some(suppressed) = self.logs.stale.allow(now) {
-                tracing::warn!(robot = %self.robot, seq = sample.seq, age_ms = age_s * 1e3, suppressed, "stale sensor sample dropped");
+                tracing::warn!(robot = %self.robot, seq = sample.seq, age_ms = age_s * 1e3, suppressed, "stale sensor sample dropped (queued while the controller was not running)");
             }
             return Outgoing::default();
         }

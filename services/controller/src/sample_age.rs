@@ -27,12 +27,13 @@ use std::time::{Duration, Instant};
 /// How fast the minimum offset may rise to follow a drifting clock [s/s].
 pub const CREEP: f64 = 1e-3;
 /// The plant clock counts as real-time when its rate is within this of 1 (a real base's
-/// clock is within 1e-4; a lockstep simulator's rate wanders far more than this over half a
-/// second, even when it happens to average 1).
-pub const RATE_TOLERANCE: f64 = 0.02;
-/// The rate is measured over accepted samples at least this far apart [s, wall] (a
-/// millisecond of stamp jitter is then 0.2 % of it).
-const RATE_SPAN_S: f64 = 0.5;
+/// clock is within 1e-4, plus the arrival jitter over the span; a lockstep simulator's rate
+/// wanders far more than this, and when it happens to average 1, the retransmission rule
+/// keeps it from being judged twice).
+pub const RATE_TOLERANCE: f64 = 0.05;
+/// The rate is measured over accepted samples at least this far apart [s, wall] (10 ms of
+/// arrival jitter is then 1 % of it).
+const RATE_SPAN_S: f64 = 1.0;
 /// A sample continues the stream when stamped this little after the last accepted one [ns].
 pub const CONTINUES_NS: u64 = 1_000_000_000;
 
@@ -41,6 +42,9 @@ pub const CONTINUES_NS: u64 = 1_000_000_000;
 pub enum Age {
     /// Fresh enough (or not judged: no rate yet, or not a real-time clock).
     Fresh,
+    /// The sample dropped last, sent again: a base waiting for its answer (take it; the drop
+    /// before was not a backlog).
+    Retransmitted,
     /// Waited this long beyond the fastest arrival [s]: drop it.
     Stale(f64),
 }
@@ -101,7 +105,7 @@ impl SampleAge {
             // The same sample again: a base that waits for its answer and retransmits (a
             // lockstep simulator), not a queue. A backlog holds each sample once.
             self.forget();
-            return Age::Fresh;
+            return Age::Retransmitted;
         }
         let offset = self.offset(t_ns, now);
         let floor = anchor + CREEP * now.saturating_duration_since(at).as_secs_f64();
@@ -190,41 +194,41 @@ mod tests {
     fn a_backlog_after_a_freeze_is_dropped_and_fresh_samples_are_not() {
         let t0 = Instant::now();
         let mut a = SampleAge::new(0.02);
-        feed(&mut a, t0, 0, 1000);
+        feed(&mut a, t0, 0, 1500);
         assert!((a.rate().unwrap() - 1.0).abs() < 1e-3);
-        // Frozen from sample 1000 to 2000: the queued samples all arrive at 2 s.
-        let resume = t0 + Duration::from_micros(2_000_100);
+        // Frozen from sample 1500 to 2500: the queued samples all arrive at 2.5 s.
+        let resume = t0 + Duration::from_micros(2_500_100);
         let mut dropped = 0;
-        for k in 1000..2000 {
-            match a.judge(k * MS, resume + Duration::from_micros(k - 1000)) {
+        for k in 1500..2500 {
+            match a.judge(k * MS, resume + Duration::from_micros(k - 1500)) {
                 Age::Stale(age) => {
                     assert!(age > 0.02);
                     dropped += 1;
                 }
-                Age::Fresh => a.accepted(k * MS, resume),
+                Age::Fresh | Age::Retransmitted => a.accepted(k * MS, resume),
             }
         }
         assert!(
             dropped >= 975,
             "{dropped} of the 1000 queued samples dropped"
         );
-        feed(&mut a, t0, 2000, 100);
+        feed(&mut a, t0, 2500, 100);
     }
 
     #[test]
     fn a_second_stall_while_draining_the_backlog_lets_none_of_it_through() {
         let t0 = Instant::now();
         let mut a = SampleAge::new(0.02);
-        feed(&mut a, t0, 0, 1000);
-        let resume = t0 + Duration::from_micros(2_000_100);
+        feed(&mut a, t0, 0, 1500);
+        let resume = t0 + Duration::from_micros(2_500_100);
         let mut answered = 0;
-        for k in 1000..2000u64 {
+        for k in 1500..2500u64 {
             // Half-way through the drain, stalled for 60 ms.
-            let stall = if k >= 1500 { 60_000 } else { 0 };
-            if k == 1500 {
+            let stall = if k >= 2000 { 60_000 } else { 0 };
+            if k == 2000 {
                 a.on_stall();
             }
-            let now = resume + Duration::from_micros((k - 1000) * 2 + stall);
+            let now = resume + Duration::from_micros((k - 1500) * 2 + stall);
             if a.judge(k * MS, now) == Age::Fresh {
                 answered += 1;
                 a.accepted(k * MS, now);
@@ -250,13 +254,13 @@ mod tests {
     fn a_base_clock_that_stood_still_is_re_anchored() {
         let t0 = Instant::now();
         let mut a = SampleAge::new(0.01);
-        feed(&mut a, t0, 0, 1000);
+        feed(&mut a, t0, 0, 1500);
         // The base's clock stood still for a second (its own stall) and runs on from where it
         // was: its samples look a second old; dropped for 2·max_age, then taken.
         let mut fresh_at = None;
         for j in 0..100u64 {
-            let now = t0 + Duration::from_micros(2_000_100 + j * 1000);
-            if a.judge((1000 + j) * MS, now) == Age::Fresh {
+            let now = t0 + Duration::from_micros(2_500_100 + j * 1000);
+            if a.judge((1500 + j) * MS, now) == Age::Fresh {
                 fresh_at = Some(j);
                 break;
             }
@@ -269,9 +273,9 @@ mod tests {
     fn a_base_that_restarted_its_clock_is_not_a_backlog() {
         let t0 = Instant::now();
         let mut a = SampleAge::new(0.02);
-        feed(&mut a, t0, 1000, 1000);
+        feed(&mut a, t0, 1000, 1500);
         // Two seconds later a new base starts from 0.
-        let now = t0 + Duration::from_secs(4);
+        let now = t0 + Duration::from_secs(5);
         assert_eq!(a.judge(0, now), Age::Fresh);
         a.accepted(0, now);
         assert_eq!(a.judge(MS, now + Duration::from_millis(1)), Age::Fresh);
@@ -281,18 +285,22 @@ mod tests {
     fn a_retransmitted_sample_is_a_waiting_base_not_a_backlog() {
         let t0 = Instant::now();
         let mut a = SampleAge::new(0.02);
-        feed(&mut a, t0, 0, 1000);
-        let late = t0 + Duration::from_millis(1100);
-        assert!(matches!(a.judge(1000 * MS, late), Age::Stale(_)));
+        feed(&mut a, t0, 0, 1500);
+        let late = t0 + Duration::from_millis(1600);
+        assert!(matches!(a.judge(1500 * MS, late), Age::Stale(_)));
         let again = late + Duration::from_millis(20);
-        assert_eq!(a.judge(1000 * MS, again), Age::Fresh, "the retransmission");
+        assert_eq!(
+            a.judge(1500 * MS, again),
+            Age::Retransmitted,
+            "the retransmission"
+        );
     }
 
     #[test]
     fn zero_disables() {
         let t0 = Instant::now();
         let mut a = SampleAge::new(0.0);
-        feed(&mut a, t0, 0, 1000);
+        feed(&mut a, t0, 0, 1500);
         assert_eq!(a.judge(0, t0 + Duration::from_secs(5)), Age::Fresh);
     }
 }
