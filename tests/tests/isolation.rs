@@ -114,7 +114,15 @@ fn a_storm_on_one_robot_does_not_raise_the_other_robots_deadline_misses() {
         attacker.join().expect("attacker");
         sent_total += sent.load(Ordering::Relaxed);
     }
-    let reply = rig.rec.query_config("r1").expect("r1 config reply");
+    // The storm spent r1's query budget (20/s): a query may go unanswered until it refills.
+    let deadline = Instant::now() + UP;
+    let reply = loop {
+        if let Some(r) = rig.rec.query_config("r1") {
+            break r;
+        }
+        assert!(Instant::now() < deadline, "r1 config reply");
+        std::thread::sleep(Duration::from_millis(200));
+    };
     let c = &reply["counters"];
     eprintln!(
         "r2 without storm (miss ratio, rtt p50 µs, p99 µs): {quiet:?}\n\
