@@ -100,9 +100,13 @@ impl Attacker {
 }
 
 /// Runs the scenario across processes while `attack` runs against the rig (called once the
-/// plant is stepping); returns the rig's counters and the plant summary after checking that
-/// the torques are `wmr-eval`'s, bit for bit.
-fn run_attacked(tag: &str, attack: impl FnOnce(&Rig)) -> (serde_json::Value, serde_json::Value) {
+/// plant is stepping; an attacker it returns stays connected until the run is over); returns
+/// the rig's counters and the plant summary after checking that the torques are
+/// `wmr-eval`'s, bit for bit, and the torques the recorder saw.
+fn run_attacked(
+    tag: &str,
+    attack: impl FnOnce(&Rig) -> Option<Attacker>,
+) -> (serde_json::Value, serde_json::Value, Vec<TorqueCommand>) {
     let _serial = SERIAL.lock().unwrap_or_else(|p| p.into_inner());
     let rig = Rig::start(
         tag,
@@ -120,8 +124,9 @@ fn run_attacked(tag: &str, attack: impl FnOnce(&Rig)) -> (serde_json::Value, ser
             .wait_torques(Duration::from_secs(60), |t| t.len() > 200),
         "the plant runs"
     );
-    attack(&rig);
+    let attacker = attack(&rig);
     let run = finish_plant(plant, Duration::from_secs(240));
+    drop(attacker);
     assert!(run.success(), "{tag}: plant failed: {}", run.stdout);
     let a = torque_bits(&eval_csv);
     let b = torque_bits(&rig.trace("r1"));
@@ -130,8 +135,9 @@ fn run_attacked(tag: &str, attack: impl FnOnce(&Rig)) -> (serde_json::Value, ser
     assert_eq!(first_diff, None, "{tag}: torques differ from wmr-eval's");
     let counters = rig.rec.query_config("r1").expect("config reply")["counters"].clone();
     let summary = run.summary.clone().expect("plant JSON");
+    let torques = rig.rec.torques().into_iter().map(|(_, c)| c).collect();
     rig.stop();
-    (counters, summary)
+    (counters, summary, torques)
 }
 
 fn valid_reference(seq: u64, t_ns: u64) -> Vec<u8> {
@@ -149,9 +155,10 @@ fn valid_reference(seq: u64, t_ns: u64) -> Vec<u8> {
 
 #[test]
 fn one_far_future_reference_is_refused_and_the_planner_keeps_driving() {
-    let (c, _) = run_attacked("hostile-future-ref", |rig| {
+    let (c, _, _) = run_attacked("hostile-future-ref", |rig| {
         let a = Attacker::connect(&rig.endpoint);
         a.put(&keys::reference("r1"), valid_reference(u64::MAX, u64::MAX));
+        None
     });
     // Before: accepted, then every planner reference refused (2 633 in a row measured).
     assert_eq!(num(&c, "out_of_range"), 1.0, "the forged reference: {c}");
@@ -164,7 +171,7 @@ fn one_far_future_reference_is_refused_and_the_planner_keeps_driving() {
 
 #[test]
 fn one_sensor_sample_with_a_sequence_jump_does_not_lock_out_the_base() {
-    let (c, _) = run_attacked("hostile-seq-jump", |rig| {
+    let (c, _, torques) = run_attacked("hostile-seq-jump", |rig| {
         let mut a = Attacker::connect(&rig.endpoint);
         let sent = Arc::new(Mutex::new(false));
         a.on_sensors("r1", keys::sensors("r1"), move |s| {
@@ -179,20 +186,19 @@ fn one_sensor_sample_with_a_sequence_jump_does_not_lock_out_the_base() {
                 ..s
             }))
         });
-        assert!(
-            rig.rec.wait_torques(Duration::from_secs(30), |t| t
-                .iter()
-                .any(|(_, c)| c.kind == CommandKind::Refused)),
-            "the forged sample is refused"
-        );
+        Some(a)
     });
+    assert!(
+        torques.iter().any(|c| c.kind == CommandKind::Refused),
+        "the forged sample is refused"
+    );
     // Before: accepted, then 4 588 genuine samples refused and the plant gave up.
     assert_eq!(num(&c, "stale_sequence"), 1.0, "{c}");
 }
 
 #[test]
 fn forged_answers_are_never_applied() {
-    let (c, plant) = run_attacked("hostile-rogue-torque", |rig| {
+    let (c, plant, torques) = run_attacked("hostile-rogue-torque", |rig| {
         let mut a = Attacker::connect(&rig.endpoint);
         // Answer every sample first, at full torque, exactly as the controller would stamp
         // it; the real controller's answer comes tens of microseconds later.
@@ -207,15 +213,13 @@ fn forged_answers_are_never_applied() {
                 kind: CommandKind::Answer,
             }))
         });
-        assert!(
-            rig.rec.wait_torques(Duration::from_secs(30), |t| t
-                .iter()
-                .filter(|(_, c)| c.tau_l == 3.0 && c.tau_r == -3.0)
-                .count()
-                > 100),
-            "forged answers are on the wire"
-        );
+        Some(a)
     });
+    let forged = torques
+        .iter()
+        .filter(|c| c.tau_l == 3.0 && c.tau_r == -3.0)
+        .count();
+    assert!(forged > 100, "forged answers on the wire: {forged}");
     // Before: applied on 99.5 % of steps. Now each is counted as foreign by the plant.
     let foreign = num(&plant, "loop.foreign");
     eprintln!("forged answers ignored by the plant: {foreign}; controller counters {c}");
@@ -224,7 +228,7 @@ fn forged_answers_are_never_applied() {
 
 #[test]
 fn wildcard_puts_reach_no_robot() {
-    let (c, plant) = run_attacked("hostile-wildcard", |rig| {
+    let (c, plant, _) = run_attacked("hostile-wildcard", |rig| {
         let a = Attacker::connect(&rig.endpoint);
         a.put("wmr/*/reference", valid_reference(u64::MAX - 1, 1_000_000));
         a.put(
@@ -247,6 +251,7 @@ fn wildcard_puts_reach_no_robot() {
                 ..Default::default()
             }),
         );
+        None
     });
     // The reference and sensor subscribers each saw one misrouted put (the `wmr/**` one
     // reaches both the sensor and the reference subscriber: 3 in all).
@@ -256,7 +261,7 @@ fn wildcard_puts_reach_no_robot() {
 
 #[test]
 fn a_second_controller_for_a_served_robot_refuses_to_start() {
-    let (c, _) = run_attacked("hostile-second-controller", |rig| {
+    let (c, _, _) = run_attacked("hostile-second-controller", |rig| {
         let log = rig.dir.join("second-controller.log");
         let mut second = Proc::spawn(
             "second wmr-controller",
@@ -276,6 +281,7 @@ fn a_second_controller_for_a_served_robot_refuses_to_start() {
             text.contains("already served by controller"),
             "names the reason: {text}"
         );
+        None
     });
     assert_eq!(num(&c, "stale_sequence"), 0.0, "{c}");
 }
