@@ -245,6 +245,24 @@ impl Robot {
     }
 }
 
+/// Gives the calling thread (the watchdog) a real-time priority (`SCHED_FIFO` 10) where the
+/// process may: on a loaded machine an ordinary thread wakes a millisecond or more late, and
+/// the watchdog's stop is then late by as much. It sleeps almost all the time, so it costs the
+/// machine nothing. Without the privilege: one warning, and the ordinary priority.
+fn raise_priority() {
+    let param = libc::sched_param { sched_priority: 10 };
+    // SAFETY: plain syscall on the calling thread with a valid parameter struct.
+    let rc = unsafe { libc::pthread_setschedparam(libc::pthread_self(), libc::SCHED_FIFO, &param) };
+    if rc == 0 {
+        tracing::info!("watchdog thread at SCHED_FIFO priority 10");
+    } else {
+        tracing::warn!(
+            "watchdog thread keeps the ordinary priority (SCHED_FIFO refused: {}); its stop may be late on a loaded machine",
+            std::io::Error::from_raw_os_error(rc)
+        );
+    }
+}
+
 /// The watchdog thread: runs every robot's [`RobotLoop::on_tick`] at each robot's watchdog
 /// deadline (a precise `std::thread::sleep`, not the async runtime's millisecond timer) and
 /// at least every control period, and notices when it woke far later than due (the process
@@ -258,6 +276,7 @@ fn watchdog_thread(
     std::thread::Builder::new()
         .name("wmr-watchdog".into())
         .spawn(move || {
+            raise_priority();
             let mut due = Instant::now() + period;
             while !stop.load(Ordering::Relaxed) {
                 let now = Instant::now();
