@@ -364,7 +364,7 @@ impl WireMessage for SlipEstimate {
 pub struct MessageCounters {
     /// Sensor samples accepted.
     pub sensor_accepted: u64,
-    /// References accepted.
+    /// References accepted, including repeats of one held or passed (a re-sent window).
     pub reference_accepted: u64,
     /// Sensor samples that repeated the last accepted one (same `seq` and `t_ns`): answered
     /// again with the same command, not stepped, and not a rejection.

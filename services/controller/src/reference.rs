@@ -27,10 +27,25 @@ pub enum TrackRefusal {
     Full,
 }
 
+/// How a reference from behind the stream (its `seq` at or before the newest taken) relates
+/// to the track.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Behind {
+    /// The track holds this very reference (same `seq`, bit-identical): a planner re-sending
+    /// its window, e.g. after its link flapped.
+    Held,
+    /// Older than the reference in use (lower `seq`, earlier time): the track has passed it
+    /// and could never use it, whatever it says.
+    Passed,
+    /// Neither: it contradicts what the track holds (a different planner, or a forgery).
+    Other,
+}
+
 /// Accepted references, oldest first.
 #[derive(Debug, Clone)]
 pub struct ReferenceTrack {
-    refs: VecDeque<Reference>,
+    /// `(seq, reference)`, in time (and sequence) order.
+    refs: VecDeque<(u64, Reference)>,
     /// Age after which the reference counts as stale [ns].
     stale_ns: u64,
     /// Duration of the speed ramp-down after it went stale [ns].
@@ -56,16 +71,32 @@ impl ReferenceTrack {
         }
     }
 
-    /// Stores a newly accepted reference (its time must follow the newest one's).
-    pub fn push(&mut self, r: Reference) -> Result<(), TrackRefusal> {
-        if self.refs.back().is_some_and(|b| r.t_ns <= b.t_ns) {
+    /// Stores a newly accepted reference of sequence number `seq` (its time must follow the
+    /// newest one's).
+    pub fn push(&mut self, seq: u64, r: Reference) -> Result<(), TrackRefusal> {
+        if self.refs.back().is_some_and(|b| r.t_ns <= b.1.t_ns) {
             return Err(TrackRefusal::NotAfterNewest);
         }
         if self.refs.len() >= CAPACITY {
             return Err(TrackRefusal::Full);
         }
-        self.refs.push_back(r);
+        self.refs.push_back((seq, r));
         Ok(())
+    }
+
+    /// How reference `(seq, r)`, from behind the stream, relates to what the track holds
+    /// (a binary search: the track is in sequence order).
+    pub fn behind(&self, seq: u64, r: &Reference) -> Behind {
+        let Some(&(front_seq, front)) = self.refs.front() else {
+            return Behind::Other;
+        };
+        if seq < front_seq && r.t_ns < front.t_ns {
+            return Behind::Passed;
+        }
+        match self.refs.binary_search_by_key(&seq, |h| h.0) {
+            Ok(i) if self.refs[i].1 == *r => Behind::Held,
+            _ => Behind::Other,
+        }
     }
 
     /// Forgets every reference (a restarted planner starts a new track).
@@ -76,7 +107,7 @@ impl ReferenceTrack {
     /// Drops every reference later than `t_ns` (the robot's clock went back: those are on
     /// the old clock).
     pub fn drop_after(&mut self, t_ns: u64) {
-        while self.refs.back().is_some_and(|r| r.t_ns > t_ns) {
+        while self.refs.back().is_some_and(|r| r.1.t_ns > t_ns) {
             self.refs.pop_back();
         }
     }
@@ -88,20 +119,20 @@ impl ReferenceTrack {
 
     /// Time of the newest reference held [ns].
     pub fn newest_t_ns(&self) -> Option<u64> {
-        self.refs.back().map(|r| r.t_ns)
+        self.refs.back().map(|r| r.1.t_ns)
     }
 
     /// Drops every reference that a sample at `t_ns` or later can no longer use (all but the
     /// newest one with time ≤ `t_ns`). Samples move forward, so this is called per sample.
     pub fn advance(&mut self, t_ns: u64) {
-        while self.refs.len() >= 2 && self.refs[1].t_ns <= t_ns {
+        while self.refs.len() >= 2 && self.refs[1].1.t_ns <= t_ns {
             self.refs.pop_front();
         }
     }
 
     /// The reference to track at sensor time `t_ns` (call [`ReferenceTrack::advance`] first).
     pub fn at(&self, t_ns: u64) -> Option<HeldReference> {
-        let r = *self.refs.front()?;
+        let r = self.refs.front()?.1;
         if t_ns < r.t_ns {
             return None;
         }
@@ -175,7 +206,7 @@ mod tests {
     fn a_fresh_reference_is_used_unchanged() {
         let mut h = ReferenceTrack::new(0.1, 0.5);
         assert!(h.at(0).is_none());
-        h.push(circle_ref()).unwrap();
+        h.push(1000, circle_ref()).unwrap();
         let r = h.at(1_000_000_000).unwrap();
         assert_eq!(r.reference, circle_ref());
         assert!(!r.stale);
@@ -190,10 +221,10 @@ mod tests {
                 x_r: k as f64,
                 ..Reference::default()
             };
-            h.push(r).unwrap();
+            h.push(k, r).unwrap();
         }
         assert_eq!(
-            h.push(Reference::default()),
+            h.push(10, Reference::default()),
             Err(TrackRefusal::NotAfterNewest)
         );
         for k in [0u64, 3, 4, 9] {
@@ -208,9 +239,41 @@ mod tests {
     }
 
     #[test]
+    fn a_re_sent_window_is_recognised_and_a_contradiction_is_not() {
+        let mut h = ReferenceTrack::new(0.1, 0.5);
+        let at = |k: u64| Reference {
+            t_ns: k * 1_000_000,
+            x_r: k as f64,
+            ..Reference::default()
+        };
+        for k in 10..20 {
+            h.push(k, at(k)).unwrap();
+        }
+        h.advance(at(12).t_ns);
+        assert_eq!(
+            h.behind(11, &at(11)),
+            Behind::Passed,
+            "older than the one in use"
+        );
+        assert_eq!(h.behind(12, &at(12)), Behind::Held, "the one in use");
+        assert_eq!(h.behind(19, &at(19)), Behind::Held);
+        let forged = Reference { x_r: 7.0, ..at(15) };
+        assert_eq!(
+            h.behind(15, &forged),
+            Behind::Other,
+            "same seq, other content"
+        );
+        assert_eq!(h.behind(25, &at(25)), Behind::Other, "not held");
+        assert_eq!(
+            ReferenceTrack::new(0.1, 0.5).behind(1, &at(1)),
+            Behind::Other
+        );
+    }
+
+    #[test]
     fn a_sample_before_the_first_reference_has_none() {
         let mut h = ReferenceTrack::new(0.1, 0.5);
-        h.push(circle_ref()).unwrap();
+        h.push(1000, circle_ref()).unwrap();
         h.advance(5);
         assert!(h.at(5).is_none());
         assert!(h.has_reference());
@@ -220,23 +283,26 @@ mod tests {
     fn the_buffer_is_bounded() {
         let mut h = ReferenceTrack::new(0.1, 0.5);
         for k in 0..CAPACITY as u64 {
-            h.push(Reference {
-                t_ns: k + 1,
-                ..Reference::default()
-            })
+            h.push(
+                k,
+                Reference {
+                    t_ns: k + 1,
+                    ..Reference::default()
+                },
+            )
             .unwrap();
         }
         let over = Reference {
             t_ns: u64::MAX,
             ..Reference::default()
         };
-        assert_eq!(h.push(over), Err(TrackRefusal::Full));
+        assert_eq!(h.push(CAPACITY as u64, over), Err(TrackRefusal::Full));
     }
 
     #[test]
     fn within_the_staleness_time_the_reference_follows_its_arc() {
         let mut h = ReferenceTrack::new(0.1, 0.5);
-        h.push(circle_ref()).unwrap();
+        h.push(1000, circle_ref()).unwrap();
         // 50 ms later on the unit circle: (cos 0.05, sin 0.05).
         let r = h.at(1_050_000_000).unwrap();
         assert!(!r.stale);
@@ -248,7 +314,7 @@ mod tests {
     #[test]
     fn a_stale_reference_ramps_to_a_stop_and_stays_there() {
         let mut h = ReferenceTrack::new(0.1, 0.5);
-        h.push(circle_ref()).unwrap();
+        h.push(1000, circle_ref()).unwrap();
         let mid = h.at(1_000_000_000 + 350_000_000).unwrap();
         assert!(mid.stale);
         assert!((mid.reference.v_r - 0.5).abs() < 1e-9);

@@ -22,7 +22,7 @@ use wmr_protocol::{
 use crate::cadence::Cadence;
 use crate::config::ServiceConfig;
 use crate::log_budget::LogBudget;
-use crate::reference::{ReferenceTrack, TrackRefusal};
+use crate::reference::{Behind, ReferenceTrack, TrackRefusal};
 use crate::sample_age::{Age, SampleAge};
 use crate::wire;
 
@@ -297,7 +297,21 @@ impl RobotLoop {
             .last_sample
             .and_then(|s| self.reference.at(s.t_ns))
             .is_some_and(|h| h.stale);
+        // A reference from behind the stream that the track holds bit-identically, or has
+        // already passed, is a repeat (a planner re-sending its window after its link to the
+        // controller flapped): taken again without change, like a repeated sensor sample, and
+        // kept out of the guard's resynchronisation run so a repeat cannot restart the stream.
+        // Not when a restart is expected: then a planner starting again is what comes.
         let restart = self.reference_restart_allowed || stale;
+        let behind = self
+            .reference_seq
+            .last()
+            .is_some_and(|(last_seq, _)| r.seq <= last_seq);
+        if behind && !restart && self.reference.behind(r.seq, &wire::reference(&r)) != Behind::Other
+        {
+            self.counters.reference_accepted += 1;
+            return;
+        }
         let accepted = match self.reference_seq.check(r.seq, r.t_ns, restart) {
             Ok(a) => a,
             Err(e) => return self.reject_invalid(Stream::Reference, &e),
@@ -310,7 +324,7 @@ impl RobotLoop {
                 tracing::info!(robot = %self.robot, ?accepted, seq = r.seq, "reference stream restarted");
             }
         }
-        if let Err(refusal) = self.reference.push(wire::reference(&r)) {
+        if let Err(refusal) = self.reference.push(r.seq, wire::reference(&r)) {
             let detail = match refusal {
                 TrackRefusal::NotAfterNewest => "not after the newest reference held",
                 TrackRefusal::Full => {

@@ -150,6 +150,45 @@ fn references_ahead_of_the_clock_are_used_at_their_own_time() {
 }
 
 #[test]
+fn a_planner_re_sending_its_window_changes_nothing_and_is_no_rejection() {
+    let mut lp = RobotLoop::new("r1", &ServiceConfig::default()).unwrap();
+    let now = Instant::now();
+    for k in 0..100 {
+        lp.on_reference(&reference(k));
+    }
+    for k in 0..=40 {
+        lp.on_sensor(&sample(k), now);
+    }
+    let before = torque(&lp.on_sensor(&sample(41), now));
+    // The link flapped: the planner sends its window again, from a robot time it saw a
+    // little earlier (references 30..40 are passed, 41..99 held).
+    for k in 30..100 {
+        lp.on_reference(&reference(k));
+    }
+    let c = lp.counters();
+    assert_eq!(c.rejected_total(), 0, "{c:?}");
+    assert_eq!(c.reference_accepted, 170);
+    // The track is unchanged: sample 41 repeated gets the same answer, the next tracks on.
+    assert_eq!(torque(&lp.on_sensor(&sample(41), now)), before);
+    assert_eq!(
+        torque(&lp.on_sensor(&sample(42), now)).kind,
+        CommandKind::Answer
+    );
+    // A "re-send" that differs from what is held is no repeat: refused, and the track kept.
+    let forged = |seq: u64| {
+        encode(&ReferenceSample {
+            seq,
+            t_ns: seq * 1_000_000,
+            x_r: 5.0,
+            ..Default::default()
+        })
+    };
+    lp.on_reference(&forged(50));
+    assert_eq!(lp.counters().stale_sequence, 1);
+    assert_eq!(lp.counters().reference_accepted, 170);
+}
+
+#[test]
 fn nothing_is_stepped_after_shutdown() {
     let mut lp = RobotLoop::new("r1", &ServiceConfig::default()).unwrap();
     let now = Instant::now();
