@@ -14,7 +14,8 @@ for z in "${WMR_ZENOHD:-}" "$(command -v zenohd || true)" "$HOME/.cargo/bin/zeno
     fi
 done
 echo "installing zenohd $want with cargo install (several minutes)" >&2
-# Only the transports this project uses (tcp, tls, unix sockets): QUIC, WebSocket, UDP, serial
-# and compression would double the build.
+# The transports this project uses: tcp (loopback), quic (between machines: mutual TLS 1.3;
+# zenoh's tls/ link is unsound in 1.10, docs/deployment.md) and unix sockets. Measured: asking
+# for these only did not shorten the build (zenohd's zenoh dependency keeps its defaults).
 cargo install --locked "zenohd@$want" --no-default-features \
-    --features zenoh/transport_tcp,zenoh/transport_tls,zenoh/transport_unixsock-stream
+    --features zenoh/transport_tcp,zenoh/transport_quic,zenoh/transport_unixsock-stream

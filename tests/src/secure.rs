@@ -203,6 +203,33 @@ pub fn wait_listening(addr: SocketAddr, timeout: Duration) -> bool {
     false
 }
 
+/// Waits until a router serves QUIC with mutual TLS at `endpoint`: a `dashboard` session
+/// (Zenoh retries its connection every 50 ms up to the timeout) opens. A UDP listener cannot
+/// be probed the way [`wait_listening`] probes TCP.
+pub fn wait_serving(certs: &Path, endpoint: &str, timeout: Duration) -> bool {
+    let config = client_config(
+        certs,
+        Some("dashboard"),
+        "ca.pem",
+        endpoint,
+        timeout.as_millis() as u64,
+    );
+    match open(config) {
+        Ok(s) => {
+            let _ = s.close().wait();
+            true
+        }
+        Err(_) => false,
+    }
+}
+
+/// A free UDP port on loopback, as a `quic/` endpoint.
+pub fn free_quic_endpoint() -> String {
+    let s = std::net::UdpSocket::bind("127.0.0.1:0").expect("bind a free UDP port");
+    let port = s.local_addr().expect("address").port();
+    format!("quic/127.0.0.1:{port}")
+}
+
 /// Waits until a liveliness token matching `key` is visible to `session`.
 pub fn wait_alive(session: &zenoh::Session, key: &str, timeout: Duration) -> bool {
     let deadline = Instant::now() + timeout;

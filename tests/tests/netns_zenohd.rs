@@ -1,8 +1,8 @@
 //! A deployment across machines, played by Linux network namespaces: the robot computer
-//! (`wmr-ctl-<pid>`: a real `zenohd` with `deploy/zenoh/router.json5`, i.e. TLS only, mutual
-//! TLS and the ACL, plus `wmr-controller` and `wmr-planner` as its clients over loopback TLS)
-//! and the base (`wmr-base-<pid>`: a lockstep `wmr-plant` for r1 connecting as a client over
-//! a veth pair, 10.231.0.2 → 10.231.0.1, TLS with the `base-r1` certificate). The test
+//! (`wmr-ctl-<pid>`: a real `zenohd` with `deploy/zenoh/router.json5`, i.e. QUIC only, mutual
+//! TLS 1.3 and the ACL, plus `wmr-controller` and `wmr-planner` as its clients over loopback
+//! QUIC) and the base (`wmr-base-<pid>`: a lockstep `wmr-plant` for r1 connecting as a client
+//! over a veth pair, 10.231.0.2 → 10.231.0.1, QUIC with the `base-r1` certificate). The test
 //! process plays the dashboard laptop, on a second veth pair into the robot computer
 //! (10.231.1.2 → 10.231.1.1), with the `dashboard` certificate: it waits on the liveliness
 //! tokens and asks the controller's counters.
@@ -11,7 +11,6 @@
 //! one-process `wmr-eval` bit for bit. Every process is guarded, and a guard deletes the
 //! namespaces and the veth pairs even when an assertion fails. Needs root (`ip netns`).
 
-use std::net::SocketAddr;
 use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
@@ -191,9 +190,9 @@ fn controller_and_base_in_two_namespaces_over_tls_are_bit_identical_to_wmr_eval(
     let mut net = Net::create();
     let t_net = t0.elapsed();
     let (ctl, base) = (net.ctl.clone(), net.base.clone());
-    let local = "tls/127.0.0.1:7447";
-    let to_base = format!("tls/{CTL_ADDR}:7447");
-    let to_dash = format!("tls/{CTL_DASH_ADDR}:7447");
+    let local = "quic/127.0.0.1:7447";
+    let to_base = format!("quic/{CTL_ADDR}:7447");
+    let to_dash = format!("quic/{CTL_DASH_ADDR}:7447");
     net.spawn(
         &ctl,
         "zenohd",
@@ -210,9 +209,8 @@ fn controller_and_base_in_two_namespaces_over_tls_are_bit_identical_to_wmr_eval(
         ],
         false,
     );
-    let dash_addr: SocketAddr = format!("{CTL_DASH_ADDR}:7447").parse().unwrap();
     assert!(
-        wait_listening(dash_addr, UP),
+        wait_serving(&certs, &to_dash, UP),
         "zenohd in {ctl} reachable from the dashboard side"
     );
     net.spawn(

@@ -1,6 +1,6 @@
 //! Access control and mutual TLS with a real router: a real `zenohd` 1.10.2 runs
-//! `deploy/zenoh/router.json5` (TLS only, mTLS, ACL deny by default) on a free loopback
-//! port; a real `wmr-controller`, `wmr-planner` and lockstep `wmr-plant` (robot r1) connect
+//! `deploy/zenoh/router.json5` (QUIC only, mutual TLS 1.3, ACL deny by default) on a free
+//! loopback port; a real `wmr-controller`, `wmr-planner` and lockstep `wmr-plant` (robot r1) connect
 //! to it as clients with their `deploy/zenoh/*.json5` and certificates from
 //! `scripts/gen-certs.sh`. The run completes and its torques are bit-identical to
 //! `wmr-eval`'s, while
@@ -20,7 +20,6 @@
 //! reference, the base sees the intruder's torque, and the intruder receives torques and a
 //! config reply.
 
-use std::net::{SocketAddr, TcpListener};
 use std::path::Path;
 use std::process::{Command, Stdio};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -43,13 +42,7 @@ const INTRUDER_TORQUE_SEQ: u64 = 9_999_999;
 const SCENARIO: &str = "paper-circle-slip";
 const KIND: &str = "fwnn-smo";
 
-fn free_tls_endpoint() -> (String, SocketAddr) {
-    let l = TcpListener::bind("127.0.0.1:0").expect("bind a free port");
-    let addr = l.local_addr().expect("address");
-    (format!("tls/127.0.0.1:{}", addr.port()), addr)
-}
-
-fn start_controller_tls(config: &Path, zenoh_config: &Path, endpoint: &str) -> Proc {
+fn start_controller_secure(config: &Path, zenoh_config: &Path, endpoint: &str) -> Proc {
     Proc::spawn(
         "wmr-controller",
         Command::new(bin("wmr-controller"))
@@ -148,14 +141,14 @@ fn session(certs: &Path, role: &str, endpoint: &str) -> zenoh::Session {
 /// zeros are compared with.
 fn control_case(dir: &Path, certs: &Path, service: &Path) {
     let router = deploy_config("router", certs, dir, "router-no-acl", &[ACL_OFF]);
-    let (ep, addr) = free_tls_endpoint();
+    let ep = free_quic_endpoint();
     let _zenohd = start_zenohd(&[], &router, &[&ep]);
     assert!(
-        wait_listening(addr, UP),
-        "zenohd (no ACL) listening on {ep}"
+        wait_serving(certs, &ep, UP),
+        "zenohd (no ACL) serving on {ep}"
     );
     let ctl = deploy_config("controller", certs, dir, "controller", &[]);
-    let _controller = start_controller_tls(service, &ctl, &ep);
+    let _controller = start_controller_secure(service, &ctl, &ep);
     let dash = session(certs, "dashboard", &ep);
     assert!(
         wait_alive(&dash, "wmr/r1/alive/controller/**", UP),
@@ -223,11 +216,11 @@ fn mtls_and_acl_keep_out_rogues_intruders_and_wildcards() {
 
     // The deployment: router with ACL, every process a client with its role's certificate.
     let router = deploy_config("router", &certs, &dir, "router", &[]);
-    let (ep, addr) = free_tls_endpoint();
+    let ep = free_quic_endpoint();
     let _zenohd = start_zenohd(&[], &router, &[&ep]);
-    assert!(wait_listening(addr, UP), "zenohd listening on {ep}");
+    assert!(wait_serving(&certs, &ep, UP), "zenohd serving on {ep}");
     let ctl = deploy_config("controller", &certs, &dir, "controller", &[]);
-    let controller = start_controller_tls(&service, &ctl, &ep);
+    let controller = start_controller_secure(&service, &ctl, &ep);
     let dash = session(&certs, "dashboard", &ep);
     assert!(
         wait_alive(&dash, "wmr/r1/alive/controller/**", UP),
@@ -307,7 +300,7 @@ fn mtls_and_acl_keep_out_rogues_intruders_and_wildcards() {
         .expect("the dashboard identity may query the config")["counters"]
         .clone();
     eprintln!(
-        "ACL run: {:.2} s for 20 000 lockstep steps ({:.0} steps/s) over TLS via zenohd; \
+        "ACL run: {:.2} s for 20 000 lockstep steps ({:.0} steps/s) over QUIC via zenohd; \
          {rounds} rounds of intruder + wildcard puts; counters {counters}; plant loop {}; \
          dashboard saw {} torques; base saw {} intruder torques; intruder saw {} of the controller's \
          torques and {intruder_replies} config replies; max |y_e| eval {}",

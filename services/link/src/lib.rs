@@ -8,9 +8,13 @@
 //! replaces all of this with any Zenoh JSON5 configuration for other deployments.
 //!
 //! Safe by default off the machine: an endpoint that is not on loopback (or a Unix socket)
-//! must be `tls/` (mutual TLS, with access control at the router: `docs/deployment.md`,
-//! `deploy/zenoh/`); a plain `tcp/` or `udp/` endpoint on a network address is refused unless
-//! `--zenoh-insecure` says so ([`check_endpoints`]).
+//! must be `quic/` (QUIC: TLS 1.3 with mutual authentication, with access control at the
+//! router: `docs/deployment.md`, `deploy/zenoh/`); a plain `tcp/` or `udp/` endpoint on a
+//! network address is refused unless `--zenoh-insecure` says so ([`check_endpoints`]).
+//! Zenoh's `tls/` link is not built in and is refused with its reason: in zenoh 1.10 it
+//! reads and writes one rustls stream from two tasks at once (eclipse-zenoh/zenoh#2557), which
+//! corrupted memory and aborted our plant within seconds of a 1 kHz run. QUIC keeps the two
+//! directions on separate streams.
 //!
 //! [`publisher`] declares every publisher with its stream's QoS ([`qos`]: the table of the
 //! wire specification).
@@ -181,17 +185,23 @@ pub fn is_local(endpoint: &str) -> bool {
 }
 
 /// Refuses, in the endpoints of a configuration (a list, or per-mode lists), any endpoint
-/// that leaves the machine without TLS.
+/// that leaves the machine without TLS, and any `tls/` endpoint (see the module doc).
 pub fn check_endpoints(value: &serde_json::Value) -> Result<(), String> {
     match value {
         serde_json::Value::String(ep) => {
-            if is_local(ep) || ep.starts_with("tls/") {
+            if ep.starts_with("tls/") {
+                Err(format!(
+                    "endpoint {ep:?}: zenoh's tls/ link is unsound in zenoh 1.10 (concurrent \
+                     use of one TLS stream, eclipse-zenoh/zenoh#2557) and not built in: use \
+                     quic/ with the same certificates (docs/deployment.md)"
+                ))
+            } else if is_local(ep) || ep.starts_with("quic/") {
                 Ok(())
             } else {
                 Err(format!(
-                    "endpoint {ep:?} leaves this machine without TLS: use a tls/ endpoint with \
-                     certificates and access control (docs/deployment.md, deploy/zenoh/), or \
-                     pass --zenoh-insecure"
+                    "endpoint {ep:?} leaves this machine without TLS: use a quic/ endpoint \
+                     with certificates and access control (docs/deployment.md, \
+                     deploy/zenoh/), or pass --zenoh-insecure"
                 ))
             }
         }
@@ -352,10 +362,12 @@ mod tests {
         };
         assert!(zenoh_config(&args, Role::Server).is_ok());
         let args = ZenohArgs {
-            zenoh_connect: vec!["tls/10.0.0.2:7447".into()],
+            zenoh_connect: vec!["quic/10.0.0.2:7447".into()],
             ..Default::default()
         };
         assert!(zenoh_config(&args, Role::Client).is_ok());
+        let tls = check_endpoints(&serde_json::json!(["tls/10.0.0.2:7447"])).unwrap_err();
+        assert!(tls.contains("zenoh#2557") && tls.contains("quic/"), "{tls}");
         let per_mode = serde_json::json!({"router": ["tcp/192.168.1.2:7447"], "peer": []});
         assert!(check_endpoints(&per_mode).is_err());
     }
