@@ -33,6 +33,7 @@ pub mod payload;
 pub mod plant;
 pub mod sensors;
 pub mod sim;
+pub mod slip_timeline;
 pub mod spec;
 pub mod trace;
 pub mod traction;

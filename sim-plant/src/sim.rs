@@ -23,6 +23,7 @@ use crate::actuator::TorqueReport;
 use crate::link::Link;
 use crate::plant::{Plant, State};
 use crate::sensors::{Sensors, TrueSignals};
+use crate::slip_timeline::SlipTimeline;
 use crate::spec::{PlantSpec, SpecError};
 use crate::trace::{Trace, TraceRow};
 use crate::traction::{Traction, TractionState, MIN_SUBSTEPS};
@@ -98,6 +99,8 @@ struct Now {
 #[derive(Clone, Debug)]
 pub struct Simulation {
     spec: PlantSpec,
+    /// The spec's slip schedule, indexed by time.
+    slip: SlipTimeline,
     model: Model,
     payload_on: bool,
     sensors: Sensors,
@@ -140,6 +143,7 @@ impl Simulation {
         };
         Ok(Self {
             spec: spec.clone(),
+            slip: SlipTimeline::new(&spec.slip),
             model,
             payload_on: false,
             sensors: Sensors::new(set, spec.dt_s, spec.seed),
@@ -219,7 +223,7 @@ impl Simulation {
     fn now(&self) -> Now {
         match &self.model {
             Model::Scheduled { plant, state: s } => {
-                let slip = self.spec.slip.at(self.time());
+                let slip = self.slip.at(self.time());
                 let (v, w) = plant.p.body_speeds(&nalgebra::Vector2::new(s[3], s[4]));
                 Now {
                     state: *s,

@@ -146,7 +146,8 @@ impl SlipSchedule {
         i.clamp(0.0, 0.95)
     }
     /// [i_l, i_r] at t [s]: the sum of the segments covering t, clamped to [0, 0.95] (a scan
-    /// of every segment; schedules are short).
+    /// of every segment: the definition; the simulation looks it up in a
+    /// [`crate::slip_timeline::SlipTimeline`], which gives the same bits faster).
     pub fn at(&self, t: f64) -> [f64; 2] {
         [Self::wheel(&self.left, t), Self::wheel(&self.right, t)]
     }

@@ -13,6 +13,8 @@ use std::path::Path;
 use wmr_model::{tracking_error, Reference, TrackingError};
 use wmr_sim::TraceRow;
 
+use crate::cross_track::Polyline;
+
 /// Max / RMS of the tracking errors.
 #[derive(Serialize, Deserialize, Clone, Copy, Debug, Default, PartialEq)]
 pub struct ErrorStats {
@@ -255,13 +257,14 @@ impl Evaluator {
         let slip = if self.recs.iter().any(|r| r.i_hat.is_some()) {
             let mut st = SlipStats::default();
             let (mut s2, mut m) = ([0.0f64; 2], 0usize);
+            let mut changes = self.slip_change_times.clone();
+            changes.sort_by(f64::total_cmp);
             for r in self.recs.iter().filter(|r| t(r) >= from) {
                 let tr = t(r);
-                if self
-                    .slip_change_times
-                    .iter()
-                    .any(|&c| tr >= c - 1e-9 && tr < c + 0.1 - 1e-9)
-                {
+                // Within 0.1 s after a change: the latest change at or before tr (sorted
+                // times, a binary search; hundreds of segments made a scan per period slow).
+                let i = changes.partition_point(|&c| c - 1e-9 <= tr);
+                if i > 0 && tr < changes[i - 1] + 0.1 - 1e-9 {
                     continue;
                 }
                 let Some(ih) = r.i_hat else { continue };
@@ -319,6 +322,7 @@ impl Evaluator {
         let mut st = TractionStats::default();
         let t = |r: &Rec| r.row.t_ns as f64 * 1e-9;
         let mut spin_since = None::<f64>;
+        let path = Polyline::new(self.recs.iter().map(|r| [r.reference.x_r, r.reference.y_r]));
         for (k, r) in self.recs.iter().enumerate() {
             let s = r.row.state;
             let tk = t(r);
@@ -336,24 +340,10 @@ impl Evaluator {
             }
             // Nearest reference point from 3 s before to 1 s after this period's (a delayed
             // or early robot is still matched; a circle's other laps are not).
-            let d = |i: usize| {
-                let q = &self.recs[i].reference;
-                (q.x_r - s[0]).hypot(q.y_r - s[1])
-            };
-            // Distance to the segment between reference points i and i + 1.
-            let seg = |i: usize| {
-                let (a, b) = (&self.recs[i].reference, &self.recs[i + 1].reference);
-                let (ux, uy) = (b.x_r - a.x_r, b.y_r - a.y_r);
-                let len2 = ux * ux + uy * uy;
-                if len2 <= 0.0 {
-                    return d(i);
-                }
-                let f = (((s[0] - a.x_r) * ux + (s[1] - a.y_r) * uy) / len2).clamp(0.0, 1.0);
-                (a.x_r + f * ux - s[0]).hypot(a.y_r + f * uy - s[1])
-            };
             let near = if tk >= from && self.recs.len() > 1 {
+                let p = [s[0], s[1]];
                 let end = (k + 1000).min(self.recs.len() - 1);
-                (k.saturating_sub(3000)..end).map(seg).fold(d(k), f64::min)
+                path.nearest(p, k.saturating_sub(3000)..end, path.point_distance(k, p))
             } else {
                 0.0
             };

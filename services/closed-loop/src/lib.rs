@@ -16,6 +16,7 @@
 
 pub mod across;
 pub mod calibrate;
+pub mod cross_track;
 pub mod evaluate;
 pub mod procs;
 pub mod remote;
