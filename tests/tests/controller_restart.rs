@@ -39,6 +39,26 @@ fn run_with_restart(tag: &str, warm: bool) -> Restarted {
             .is_some_and(|(_, c)| c.seq >= KILL_AT_SEQ)),
         "the run reaches the kill point"
     );
+    // Kill right after a checkpoint of the kill point is on disk. The periodic write (every
+    // 0.05 s of wall time, fsync'ed) lags the lockstep run, which goes several times faster
+    // than real time: on a loaded machine the newest checkpoint at the kill was seconds of
+    // robot time old (before the left wheel's slip began at 6 s) and the warm start was
+    // no better than a cold one. The test is about restarting from a checkpoint, so it waits
+    // for one (the plant keeps running meanwhile; `kill_seq` below is the real kill point).
+    let file = ckpt.join("r1.fwnn.json");
+    let dated = |f: &std::path::Path| -> Option<u64> {
+        let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(f).ok()?).ok()?;
+        v["t_ns"].as_u64()
+    };
+    let deadline = std::time::Instant::now() + Duration::from_secs(30);
+    while dated(&file).is_none_or(|t| t < KILL_AT_SEQ * 1_000_000) {
+        assert!(
+            std::time::Instant::now() < deadline,
+            "a checkpoint of t ≥ {KILL_AT_SEQ} ms within 30 s (newest: {:?} ns)",
+            dated(&file)
+        );
+        std::thread::sleep(Duration::from_millis(2));
+    }
     rig.controller.take().expect("controller").kill();
     let kill_seq = rig
         .rec
