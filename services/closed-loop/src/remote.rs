@@ -56,6 +56,11 @@ fn subscribe<T: wmr_protocol::WireMessage + Send + 'static>(
 impl WireRecorder {
     /// Connects to `endpoint` and records `robot`'s outputs from now on.
     pub fn connect(endpoint: &str, robot: &str) -> WireRecorder {
+        Self::connect_with(endpoint, robot, wmr_link::Profile::Default)
+    }
+
+    /// [`WireRecorder::connect`] with a transport profile (the peers' own).
+    pub fn connect_with(endpoint: &str, robot: &str, profile: wmr_link::Profile) -> WireRecorder {
         let rt = tokio::runtime::Builder::new_multi_thread()
             .worker_threads(1)
             .enable_all()
@@ -63,6 +68,7 @@ impl WireRecorder {
             .expect("tokio runtime");
         let args = wmr_link::ZenohArgs {
             zenoh_connect: vec![endpoint.to_string()],
+            zenoh_profile: profile,
             ..Default::default()
         };
         let session = rt

@@ -8,14 +8,23 @@ use std::time::Duration;
 
 use wmr_loop::procs::{bin, Proc};
 
+/// One bench at a time: they are measurements, and the test harness runs tests in parallel.
+static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
 fn run(extra: &[&str]) -> serde_json::Value {
+    run_n(300, extra)
+}
+
+fn run_n(samples: u64, extra: &[&str]) -> serde_json::Value {
+    let _one = SERIAL.lock().unwrap_or_else(|p| p.into_inner());
     // The bench starts these from beside itself: fail here, with the hint, if they are missing.
     bin("wmr-controller");
     bin("wmr-planner");
+    let n = samples.to_string();
     let bench = Proc::spawn(
         "wmr-latency",
         Command::new(env!("CARGO_BIN_EXE_wmr-latency"))
-            .args(["--samples", "300", "--warmup", "50", "--json"])
+            .args(["--samples", &n, "--warmup", "200", "--json"])
             .args(extra)
             .stdout(Stdio::piped())
             .stderr(Stdio::inherit()),
@@ -72,5 +81,43 @@ fn unix_sockets_work_too() {
     assert!(
         v.get("kernel").is_none(),
         "no kernel side without --kernel: {v}"
+    );
+}
+
+/// The low-latency profile measured beside the default one in the same run (each profile's
+/// controller, planner, echo and this bench's session all on it, ticks interleaved): both
+/// report every sample, and the low-latency loop's median is below the default loop's
+/// (measured 0.76× with 5 000 samples; `docs/performance.md`).
+#[test]
+fn the_lowlatency_profile_beats_the_default_at_the_median_in_the_same_run() {
+    const N: u64 = 3000;
+    let v = run_n(N, &["--profiles", "default,lowlatency"]);
+    for p in ["default", "lowlatency"] {
+        let r = &v["profiles"][p];
+        assert_eq!(r["profile"], p, "{v}");
+        for side in ["loop", "raw"] {
+            let (n, lost) = (r[side]["n"].as_u64(), r[side]["lost"].as_u64());
+            let (n, lost) = (n.expect("n"), lost.expect("lost"));
+            assert_eq!(n + lost, N, "{p} {side}: {v}");
+            // A sample delayed past the controller's max_sample_age_s (20 ms) by a stall of
+            // this shared machine is dropped, not answered: at most 1 %.
+            assert!(lost <= N / 100, "{p} {side}: {lost} lost");
+        }
+        for k in ["ratio_p50", "ratio_p99"] {
+            assert!(r[k].as_f64().is_some_and(|x| x > 0.0), "{p} {k}: {v}");
+        }
+    }
+    let (d, l) = (
+        v["profiles"]["default"]["loop"]["p50_us"].as_f64().unwrap(),
+        v["profiles"]["lowlatency"]["loop"]["p50_us"]
+            .as_f64()
+            .unwrap(),
+    );
+    let ratio = v["lowlatency_over_default_p50"].as_f64().expect("ratio");
+    assert!((ratio - l / d).abs() < 1e-9, "{v}");
+    eprintln!("loop p50: default {d:.1} µs, lowlatency {l:.1} µs ({ratio:.2}x)");
+    assert!(
+        l < d,
+        "lowlatency loop p50 {l} µs not below the default's {d} µs"
     );
 }

@@ -49,6 +49,44 @@ pub enum Role {
     Client,
 }
 
+/// A transport profile: settings applied on top of the defaults or of `--zenoh-config`.
+/// Every process of one deployment must use the same profile (Zenoh refuses a link between
+/// a `lowlatency` and a regular transport).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Profile {
+    /// Zenoh's regular unicast transport: per-priority queues drained by a transmit task, so
+    /// the torque travels ahead of bulk traffic (`protocol/README.md`, QoS).
+    #[default]
+    Default,
+    /// `transport/unicast/lowlatency`: the publishing thread writes to the link itself (no
+    /// transmit-task wake-up, ~40 µs less per round trip here: `docs/performance.md`). Zenoh
+    /// requires QoS off with it, so priorities are not applied: right for a link that carries
+    /// only the control loop. `deploy/zenoh/lowlatency.json5` is the same for other peers.
+    Lowlatency,
+}
+
+impl Profile {
+    /// The name (as on the command line).
+    pub fn name(self) -> &'static str {
+        match self {
+            Profile::Default => "default",
+            Profile::Lowlatency => "lowlatency",
+        }
+    }
+
+    /// Applies the profile to a configuration.
+    pub fn apply(self, config: &mut zenoh::Config) -> Result<(), LinkError> {
+        match self {
+            Profile::Default => Ok(()),
+            Profile::Lowlatency => {
+                set(config, "transport/unicast/lowlatency", "true")?;
+                set(config, "transport/unicast/qos/enabled", "false")
+            }
+        }
+    }
+}
+
 /// Zenoh options common to every binary's command line.
 #[derive(Debug, Clone, Default, clap::Args)]
 pub struct ZenohArgs {
@@ -64,6 +102,10 @@ pub struct ZenohArgs {
     /// Allow unencrypted, unauthenticated endpoints on network (non-loopback) addresses.
     #[arg(long)]
     pub zenoh_insecure: bool,
+    /// Transport profile, on top of the defaults or of --zenoh-config (every process of a
+    /// deployment must use the same).
+    #[arg(long, value_enum, default_value = "default")]
+    pub zenoh_profile: Profile,
 }
 
 /// Why a session could not be opened.
@@ -123,6 +165,7 @@ pub fn zenoh_config(args: &ZenohArgs, role: Role) -> Result<zenoh::Config, LinkE
             c
         }
     };
+    args.zenoh_profile.apply(&mut config)?;
     if !args.zenoh_listen.is_empty() {
         set(
             &mut config,
@@ -370,6 +413,43 @@ mod tests {
         assert!(tls.contains("zenoh#2557") && tls.contains("quic/"), "{tls}");
         let per_mode = serde_json::json!({"router": ["tcp/192.168.1.2:7447"], "peer": []});
         assert!(check_endpoints(&per_mode).is_err());
+    }
+
+    #[test]
+    fn the_lowlatency_profile_is_the_shipped_file_and_applies_over_a_file() {
+        let get = |c: &zenoh::Config, k: &str| c.get_json(k).unwrap();
+        let args = ZenohArgs {
+            zenoh_profile: Profile::Lowlatency,
+            ..Default::default()
+        };
+        let built = zenoh_config(&args, Role::Client).unwrap();
+        let file = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../../deploy/zenoh/lowlatency.json5");
+        let shipped = zenoh::Config::from_file(&file).unwrap();
+        for key in [
+            "transport/unicast/lowlatency",
+            "transport/unicast/qos/enabled",
+            "transport/shared_memory/enabled",
+            "scouting/multicast/enabled",
+            "mode",
+        ] {
+            assert_eq!(get(&built, key), get(&shipped, key), "{key}");
+        }
+        assert_eq!(get(&built, "transport/unicast/lowlatency"), "true");
+        // On top of a file too (here the shipped one, with the default profile: unchanged).
+        let over = ZenohArgs {
+            zenoh_config: Some(file),
+            ..Default::default()
+        };
+        let c = zenoh_config(&over, Role::Client).unwrap();
+        assert_eq!(get(&c, "transport/unicast/lowlatency"), "true");
+        assert_eq!(
+            get(
+                &zenoh_config(&ZenohArgs::default(), Role::Client).unwrap(),
+                "transport/unicast/lowlatency"
+            ),
+            "false"
+        );
     }
 
     #[test]

@@ -1,6 +1,7 @@
 //! The measurement: ticks paced at `--rate-hz`, each one loop round trip and one raw ping
-//! (their order alternating, so neither always runs right after the other) and, with
-//! `--kernel`, one kernel TCP ping, so that all of them see the same machine. The warm-up
+//! (their order alternating, so neither always runs right after the other) per transport
+//! profile and, with `--kernel`, one kernel TCP ping, so that all of them see the same
+//! machine. The warm-up
 //! ticks are not recorded; the controller's CPU time is sampled over the recorded ones.
 
 use std::time::{Duration, Instant};
@@ -11,7 +12,7 @@ use crate::kernel::KernelProbe;
 use crate::plant::LoopProbe;
 use crate::raw::RawProbe;
 
-/// Everything measured, per side.
+/// Everything measured, per side, for one transport profile.
 pub struct Probes {
     pub plant: LoopProbe,
     pub raw: RawProbe,
@@ -68,39 +69,49 @@ fn cpu_seconds(pid: u32) -> Option<f64> {
     Some((utime + stime) / hz.max(1.0))
 }
 
-/// Runs `pacing.warmup + pacing.samples` ticks; `controller` is the controller's pid, if it
-/// runs on this machine.
-pub fn run(p: &mut Probes, pacing: Pacing, controller: Option<u32>) -> Result<Measured, String> {
+/// Runs `pacing.warmup + pacing.samples` ticks over every set of probes (one per transport
+/// profile: each tick measures every set, starting with a different one each tick);
+/// `controllers` are the controllers' pids (same order), where they run on this machine.
+pub fn run(
+    sets: &mut [Probes],
+    pacing: Pacing,
+    controllers: &[Option<u32>],
+) -> Result<Vec<Measured>, String> {
     let period = Duration::from_secs_f64(1.0 / pacing.rate_hz);
-    let mut m = Measured::default();
+    let n = sets.len();
+    let mut m = vec![Measured::default(); n];
     let mut next = Instant::now();
-    let mut cpu0 = None;
+    let mut cpu0 = vec![None; n];
     let mut measured_from = Instant::now();
     for i in 0..pacing.warmup + pacing.samples {
         let recording = i >= pacing.warmup;
         if i == pacing.warmup {
-            cpu0 = controller
-                .and_then(cpu_seconds)
-                .map(|c| (c, Instant::now()));
+            for (c0, pid) in cpu0.iter_mut().zip(controllers) {
+                *c0 = pid.and_then(cpu_seconds).map(|c| (c, Instant::now()));
+            }
             measured_from = Instant::now();
         }
-        for part in 0..2 {
-            if (part == 0) == (i % 2 == 0) {
-                let rtt = p.plant.tick()?;
-                if recording {
-                    m.plant.record(rtt);
-                }
-            } else {
-                let rtt = p.raw.tick(i);
-                if recording {
-                    m.raw.record(rtt);
+        for j in 0..n {
+            let k = (j + i as usize) % n;
+            let (p, m) = (&mut sets[k], &mut m[k]);
+            for part in 0..2 {
+                if (part == 0) == (i % 2 == 0) {
+                    let rtt = p.plant.tick()?;
+                    if recording {
+                        m.plant.record(rtt);
+                    }
+                } else {
+                    let rtt = p.raw.tick(i);
+                    if recording {
+                        m.raw.record(rtt);
+                    }
                 }
             }
-        }
-        if let Some(k) = &mut p.kernel {
-            let rtt = k.tick(i)?;
-            if recording {
-                m.kernel.record(Some(rtt));
+            if let Some(kp) = &mut p.kernel {
+                let rtt = kp.tick(i)?;
+                if recording {
+                    m.kernel.record(Some(rtt));
+                }
             }
         }
         next += period;
@@ -111,10 +122,13 @@ pub fn run(p: &mut Probes, pacing: Pacing, controller: Option<u32>) -> Result<Me
             next = now; // fell behind: do not burst to catch up
         }
     }
-    m.wall_s = measured_from.elapsed().as_secs_f64();
-    m.controller_cpu_pct = cpu0.and_then(|(c0, t0)| {
-        let c1 = controller.and_then(cpu_seconds)?;
-        Some(100.0 * (c1 - c0) / t0.elapsed().as_secs_f64())
-    });
+    let wall_s = measured_from.elapsed().as_secs_f64();
+    for ((m, c0), pid) in m.iter_mut().zip(cpu0).zip(controllers) {
+        m.wall_s = wall_s;
+        m.controller_cpu_pct = c0.and_then(|(c0, t0)| {
+            let c1 = pid.and_then(cpu_seconds)?;
+            Some(100.0 * (c1 - c0) / t0.elapsed().as_secs_f64())
+        });
+    }
     Ok(m)
 }

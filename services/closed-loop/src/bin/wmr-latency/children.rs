@@ -127,7 +127,7 @@ impl Children {
     /// returns the controller's kind from its config queryable. The watcher's session is
     /// closed again before returning, so it subscribes to nothing while the bench measures.
     pub fn wait_ready(&mut self, plan: &Plan, robot: &str) -> Result<String, String> {
-        let recorder = WireRecorder::connect(&plan.controller_endpoint, robot);
+        let recorder = WireRecorder::connect_with(&plan.controller_endpoint, robot, plan.profile);
         if !recorder.wait_controller_and_planner(robot, STARTUP) {
             check_running(self.all(), "early")?;
             return Err(format!(

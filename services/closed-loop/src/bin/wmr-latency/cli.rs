@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use clap::{Parser, ValueEnum};
 use serde::Serialize;
 use wmr_control::ControllerKind;
-use wmr_link::ZenohArgs;
+use wmr_link::{Profile, ZenohArgs};
 
 /// What carries the messages between the processes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, Serialize)]
@@ -71,6 +71,11 @@ pub struct Args {
     /// Print the result as one JSON object on the last stdout line.
     #[arg(long)]
     pub json: bool,
+    /// Measure these transport profiles side by side in one run (e.g. default,lowlatency):
+    /// a controller, planner and echo per profile, their ticks interleaved. Default: the
+    /// one of --zenoh-profile.
+    #[arg(long, value_enum, value_delimiter = ',')]
+    pub profiles: Vec<Profile>,
     /// Also measure a plain kernel TCP ping-pong (std::net, TCP_NODELAY, blocking reads, same
     /// payload sizes) to a third process in the same run: the floor under Zenoh.
     #[arg(long)]
@@ -94,6 +99,25 @@ impl Args {
         if self.samples == 0 || !(self.rate_hz.is_finite() && self.rate_hz > 0.0) {
             return Err("--samples must be >= 1 and --rate-hz > 0".into());
         }
+        let p = self.profiles();
+        if (1..p.len()).any(|i| p[..i].contains(&p[i])) {
+            return Err("--profiles: each profile once".into());
+        }
+        if self.connect && p.len() > 1 {
+            return Err(
+                "--profiles with several profiles starts its own controllers: not with --connect"
+                    .into(),
+            );
+        }
         Ok(())
+    }
+
+    /// The profiles to measure, in order.
+    pub fn profiles(&self) -> Vec<Profile> {
+        if self.profiles.is_empty() {
+            vec![self.zenoh.zenoh_profile]
+        } else {
+            self.profiles.clone()
+        }
     }
 }

@@ -6,7 +6,7 @@
 
 use std::path::PathBuf;
 
-use wmr_link::{zenoh_config, Role, DEFAULT_ENDPOINT};
+use wmr_link::{zenoh_config, Profile, Role, DEFAULT_ENDPOINT};
 use wmr_loop::procs::{free_endpoint, scratch_dir};
 
 use crate::cli::{Args, Transport};
@@ -27,6 +27,8 @@ pub struct Plan {
     /// Scratch directory (sockets, configuration files); removed on drop.
     pub dir: PathBuf,
     pub transport: Transport,
+    /// Transport profile of every process of this plan.
+    pub profile: Profile,
     /// Endpoint the controller started here listens on (None with --connect).
     pub controller_listen: Option<String>,
     /// Endpoint the planner listens on.
@@ -40,8 +42,8 @@ pub struct Plan {
 }
 
 impl Plan {
-    /// Picks the endpoints of a run (`tag` makes the scratch directory unique).
-    pub fn new(args: &Args, tag: &str) -> Result<Plan, String> {
+    /// Picks the endpoints of a run with `profile` (`tag` makes the scratch directory unique).
+    pub fn new(args: &Args, tag: &str, profile: Profile) -> Result<Plan, String> {
         let dir = scratch_dir(&format!("latency-{tag}"));
         let mut zenoh_config = args.zenoh.zenoh_config.clone();
         if args.transport == Transport::Shm && zenoh_config.is_none() {
@@ -68,6 +70,7 @@ impl Plan {
         };
         Ok(Plan {
             transport: args.transport,
+            profile,
             planner_listen: endpoint("planner"),
             pong_listen: endpoint("pong"),
             controller_listen,
@@ -77,12 +80,14 @@ impl Plan {
         })
     }
 
-    /// `--zenoh-config FILE` for a child process, if the run has one.
+    /// `--zenoh-config FILE` for a child process, if the run has one, and the profile.
     pub fn child_zenoh_args(&self) -> Vec<String> {
-        match &self.zenoh_config {
+        let mut a = match &self.zenoh_config {
             Some(f) => vec!["--zenoh-config".into(), f.display().to_string()],
             None => Vec::new(),
-        }
+        };
+        a.extend(["--zenoh-profile".into(), self.profile.name().into()]);
+        a
     }
 
     /// The socket files the children listen on (Unix transport only).
@@ -100,6 +105,7 @@ impl Plan {
     pub fn session_config(&self, args: &Args) -> Result<zenoh::Config, String> {
         let mut z = args.zenoh.clone();
         z.zenoh_config = self.zenoh_config.clone();
+        z.zenoh_profile = self.profile;
         match &self.controller_listen {
             Some(ep) => z.zenoh_connect = vec![ep.clone()],
             None if z.zenoh_connect.is_empty() && z.zenoh_config.is_none() => {

@@ -1,5 +1,7 @@
 //! The result: one JSON object (`--json`, the last stdout line; docs/performance.md and the
-//! `latency` test read its keys) and the human-readable table printed before it.
+//! `latency` test read its keys) and the human-readable table printed before it. With one
+//! profile the object is that profile's [`Report`]; with several ([`Compared`]) it holds one
+//! report per profile under `profiles`, and `lowlatency_over_default_p50`.
 
 use serde::Serialize;
 use wmr_plant::stats::Percentiles;
@@ -7,6 +9,7 @@ use wmr_plant::stats::Percentiles;
 use crate::bench::{Measured, Recorded};
 use crate::cli::{Args, Transport};
 use crate::{PING_LEN, PONG_LEN};
+use wmr_link::Profile;
 
 /// One side of the comparison.
 #[derive(Debug, Serialize)]
@@ -34,6 +37,8 @@ impl Side {
 #[derive(Debug, Serialize)]
 pub struct Report {
     pub transport: Transport,
+    /// Transport profile of every process of this measurement.
+    pub profile: Profile,
     /// Scenario driving the loop.
     pub scenario: String,
     /// Controller kind, as the controller reports it.
@@ -57,11 +62,18 @@ pub struct Report {
 
 impl Report {
     /// The report of a run of `args` on `scenario` against `controller`.
-    pub fn new(args: &Args, scenario: &str, controller: String, m: &Measured) -> Report {
+    pub fn new(
+        args: &Args,
+        profile: Profile,
+        scenario: &str,
+        controller: String,
+        m: &Measured,
+    ) -> Report {
         let (lp, rp) = (Side::new(&m.plant), Side::new(&m.raw));
         let ratio = |a: f64, b: f64| if b > 0.0 { a / b } else { f64::NAN };
         Report {
             transport: args.transport,
+            profile,
             scenario: scenario.to_string(),
             controller,
             rate_hz: args.rate_hz,
@@ -87,8 +99,8 @@ impl Report {
             )
         };
         let mut out = format!(
-            "wmr-latency: transport {:?}, scenario {}, controller {}, {} Hz, {} samples after {} warm-up\n",
-            self.transport, self.scenario, self.controller, self.rate_hz, self.samples, self.warmup
+            "wmr-latency: transport {:?}, profile {}, scenario {}, controller {}, {} Hz, {} samples after {} warm-up\n",
+            self.transport, self.profile.name(), self.scenario, self.controller, self.rate_hz, self.samples, self.warmup
         );
         out += "side        n   p50[us]   p90[us]   p99[us] p99.9[us]   max[us]  lost\n";
         out += &row("loop", &self.loop_);
@@ -104,5 +116,52 @@ impl Report {
             out += &format!("controller CPU: {c:.1} % of one core\n");
         }
         out
+    }
+}
+
+/// The reports of one run, one per profile.
+#[derive(Debug)]
+pub struct Compared {
+    pub reports: Vec<Report>,
+    /// The lowlatency loop's p50 over the default loop's, when both were measured.
+    pub lowlatency_over_default_p50: Option<f64>,
+}
+
+impl Compared {
+    /// The comparison of `reports`.
+    pub fn new(reports: Vec<Report>) -> Compared {
+        let p50 = |p: Profile| {
+            reports
+                .iter()
+                .find(|r| r.profile == p)
+                .map(|r| r.loop_.p.p50_us)
+        };
+        let lowlatency_over_default_p50 = match (p50(Profile::Lowlatency), p50(Profile::Default)) {
+            (Some(l), Some(d)) if d > 0.0 => Some(l / d),
+            _ => None,
+        };
+        Compared {
+            reports,
+            lowlatency_over_default_p50,
+        }
+    }
+
+    /// The JSON object: the report itself for one profile, else every report by profile.
+    pub fn json(&self) -> String {
+        if let [one] = self.reports.as_slice() {
+            return serde_json::to_string(one).expect("plain data");
+        }
+        let mut profiles = serde_json::Map::new();
+        for r in &self.reports {
+            profiles.insert(
+                r.profile.name().to_string(),
+                serde_json::to_value(r).expect("plain data"),
+            );
+        }
+        serde_json::json!({
+            "profiles": profiles,
+            "lowlatency_over_default_p50": self.lowlatency_over_default_p50,
+        })
+        .to_string()
     }
 }
