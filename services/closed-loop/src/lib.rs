@@ -8,6 +8,7 @@
 //! - [`procs`]: real child processes (the binaries, guarded so none outlives its test),
 //!   endpoints, and service configurations for runs across processes;
 //! - [`remote`]: judging a run across processes from the plant's trace and the wire;
+//! - [`sweep`]: evaluation campaigns (grid / Monte-Carlo sweeps, shards, merge);
 //! - binaries: `wmr-eval`, `wmr-demo` (controller + planner + plant as processes over Zenoh),
 //!   `wmr-latency` (the loop's round trip against raw Zenoh).
 
@@ -23,6 +24,7 @@ pub mod remote;
 pub mod report;
 pub mod run;
 pub mod scenario;
+pub mod sweep;
 
 pub use evaluate::{EvalSummary, Evaluator};
 pub use run::run_closed_loop;
