@@ -53,6 +53,10 @@ pub struct ServiceSettings {
     /// The watchdog thread woke this much later than due: the process was frozen or
     /// starved; counted and logged [s].
     pub stall_s: f64,
+    /// Real-time options (`SCHED_FIFO`, `mlockall`, CPU affinity; `wmr_link::realtime`),
+    /// applied to every thread once the service runs; off by default. The watchdog thread
+    /// runs one priority above (at 10 when the priority is 0).
+    pub realtime: wmr_link::realtime::Realtime,
 }
 
 impl Default for ServiceSettings {
@@ -73,6 +77,7 @@ impl Default for ServiceSettings {
             reference_burst: 8192,
             query_rate_max: 20.0,
             stall_s: 0.05,
+            realtime: wmr_link::realtime::Realtime::default(),
         }
     }
 }
@@ -164,6 +169,9 @@ impl ServiceConfig {
     /// Checks the values a TOML parser cannot.
     pub fn validate(&self) -> Result<(), ConfigError> {
         let s = &self.service;
+        s.realtime
+            .validate()
+            .map_err(|e| ConfigError::Invalid(format!("service.realtime: {e}")))?;
         if s.robots.is_empty() {
             return Err(ConfigError::Invalid("service.robots is empty".into()));
         }

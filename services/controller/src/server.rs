@@ -249,18 +249,14 @@ impl Robot {
 /// process may: on a loaded machine an ordinary thread wakes a millisecond or more late, and
 /// the watchdog's stop is then late by as much. It sleeps almost all the time, so it costs the
 /// machine nothing. Without the privilege: one warning, and the ordinary priority.
-fn raise_priority() {
-    let param = libc::sched_param { sched_priority: 10 };
-    // SAFETY: plain syscall on the calling thread with a valid parameter struct.
-    let rc = unsafe { libc::pthread_setschedparam(libc::pthread_self(), libc::SCHED_FIFO, &param) };
-    if rc == 0 {
-        tracing::info!("watchdog thread at SCHED_FIFO priority 10");
-    } else {
-        tracing::warn!(
-            "watchdog thread keeps the ordinary priority (SCHED_FIFO refused: {}); its stop may be late on a loaded machine",
-            std::io::Error::from_raw_os_error(rc)
-        );
+fn raise_priority(rt: &wmr_link::realtime::Realtime) {
+    match rt.raise_current(1, 10) {
+        Ok(p) => tracing::info!("watchdog thread at SCHED_FIFO priority {p}"),
+        Err(e) => tracing::warn!(
+            "watchdog thread keeps the ordinary priority (SCHED_FIFO refused: {e}); its stop may be late on a loaded machine"
+        ),
     }
+    rt.prefault_stack();
 }
 
 /// The watchdog thread: runs every robot's [`RobotLoop::on_tick`] at each robot's watchdog
@@ -272,11 +268,12 @@ fn watchdog_thread(
     period: Duration,
     stall: Duration,
     stop: Arc<AtomicBool>,
+    rt: wmr_link::realtime::Realtime,
 ) -> std::thread::JoinHandle<()> {
     std::thread::Builder::new()
         .name("wmr-watchdog".into())
         .spawn(move || {
-            raise_priority();
+            raise_priority(&rt);
             let mut due = Instant::now() + period;
             while !stop.load(Ordering::Relaxed) {
                 let now = Instant::now();
@@ -340,11 +337,15 @@ impl Service {
         for id in &config.service.robots {
             service.add_robot(id, &config, &described).await?;
         }
+        // The session's threads exist now: the real-time options reach them (and the threads
+        // created later inherit them); then the watchdog raises itself above them.
+        config.service.realtime.apply();
         service.watchdog = Some(watchdog_thread(
             service.robots.clone(),
             Duration::from_secs_f64(config.service.control_period_s),
             Duration::from_secs_f64(config.service.stall_s),
             service.stop_watchdog.clone(),
+            config.service.realtime.clone(),
         ));
         tracing::info!(robots = ?config.service.robots, kind = config.controller.kind.name(), id = %session.zid(), "controller service ready");
         Ok(service)

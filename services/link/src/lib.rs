@@ -19,6 +19,8 @@
 //! [`publisher`] declares every publisher with its stream's QoS ([`qos`]: the table of the
 //! wire specification).
 
+pub mod realtime;
+
 use std::path::PathBuf;
 
 use wmr_protocol::keys;

@@ -15,6 +15,7 @@ use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
 use clap::{Parser, ValueEnum};
+use wmr_link::realtime::Realtime;
 use wmr_link::{open_session, Role, ZenohArgs};
 use wmr_plant::link::PlantLink;
 use wmr_plant::realtime::RealtimeOptions;
@@ -75,6 +76,10 @@ struct Args {
     max_answer_age: u64,
     #[command(flatten)]
     zenoh: ZenohArgs,
+    /// Real-time options of the plant process (`--rt-priority`, `--rt-mlockall`,
+    /// `--rt-cpus`; `wmr_link::realtime`), applied once the session is open.
+    #[command(flatten)]
+    realtime: Realtime,
 }
 
 fn progress_printer(enabled: bool) -> impl FnMut(&Simulation) {
@@ -115,6 +120,8 @@ async fn run(args: Args) -> Result<PlantSummary, String> {
     let mut link = PlantLink::declare(&session, &args.robot, !args.no_truth)
         .await
         .map_err(|e| e.to_string())?;
+    args.realtime.validate()?;
+    args.realtime.apply();
     let timeout = Duration::from_secs_f64(args.timeout_s.max(0.1));
     if !link.wait_for_controller(timeout).await {
         return Err(format!(
@@ -137,15 +144,19 @@ async fn run(args: Args) -> Result<PlantSummary, String> {
             progress_printer(tty),
         )
         .map_err(|e| e.to_string()),
-        Clock::Realtime => Ok(realtime::run(
-            &mut sim,
-            &mut link,
-            RealtimeOptions {
-                command_timeout: Duration::from_millis(args.command_timeout_ms.max(1)),
-                max_answer_age: args.max_answer_age.max(1),
-            },
-            progress_printer(tty),
-        )),
+        Clock::Realtime => Ok({
+            // The loop's own thread (it blocks in place on a runtime worker): its stack.
+            args.realtime.prefault_stack();
+            realtime::run(
+                &mut sim,
+                &mut link,
+                RealtimeOptions {
+                    command_timeout: Duration::from_millis(args.command_timeout_ms.max(1)),
+                    max_answer_age: args.max_answer_age.max(1),
+                },
+                progress_printer(tty),
+            )
+        }),
     });
     if tty {
         eprintln!();
