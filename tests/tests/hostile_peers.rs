@@ -107,6 +107,17 @@ fn run_attacked(
     tag: &str,
     attack: impl FnOnce(&Rig) -> Option<Attacker>,
 ) -> (serde_json::Value, serde_json::Value, Vec<TorqueCommand>) {
+    run_attacked_when(tag, false, attack)
+}
+
+/// [`run_attacked`], the attacker connected before the plant starts when `before_plant`
+/// (an attack that reacts to the stream: the 5 000-step lockstep run can be over before a
+/// subscriber declared mid-run is matched on a loaded machine, as in one CI dry run).
+fn run_attacked_when(
+    tag: &str,
+    before_plant: bool,
+    attack: impl FnOnce(&Rig) -> Option<Attacker>,
+) -> (serde_json::Value, serde_json::Value, Vec<TorqueCommand>) {
     let _serial = SERIAL.lock().unwrap_or_else(|p| p.into_inner());
     let rig = Rig::start(
         tag,
@@ -118,13 +129,19 @@ fn run_attacked(
     );
     let eval_csv = rig.dir.join("eval.csv");
     run_eval(&scenario(SCENARIO), "fwnn-smo", &eval_csv);
+    let mut attack = Some(attack);
+    let early = if before_plant {
+        attack.take().and_then(|a| a(&rig))
+    } else {
+        None
+    };
     let plant = rig.plant("r1", SCENARIO, &["--duration-s", DURATION_S]);
     assert!(
         rig.rec
             .wait_torques(Duration::from_secs(60), |t| t.len() > 200),
         "the plant runs"
     );
-    let attacker = attack(&rig);
+    let attacker = attack.and_then(|a| a(&rig)).or(early);
     let run = finish_plant(plant, Duration::from_secs(240));
     drop(attacker);
     assert!(run.success(), "{tag}: plant failed: {}", run.stdout);
@@ -171,13 +188,13 @@ fn one_far_future_reference_is_refused_and_the_planner_keeps_driving() {
 
 #[test]
 fn one_sensor_sample_with_a_sequence_jump_does_not_lock_out_the_base() {
-    let (c, _, torques) = run_attacked("hostile-seq-jump", |rig| {
+    let (c, _, torques) = run_attacked_when("hostile-seq-jump", true, |rig| {
         let mut a = Attacker::connect(&rig.endpoint);
         let sent = Arc::new(Mutex::new(false));
         a.on_sensors("r1", keys::sensors("r1"), move |s| {
             let mut done = sent.lock().unwrap();
-            // Forge one: the genuine sample, 2^63 ahead (not its own echo).
-            if *done || s.seq >= 1 << 62 {
+            // Forge one, mid-run: the genuine sample, 2^63 ahead (not its own echo).
+            if *done || s.seq < 1000 || s.seq >= 1 << 62 {
                 return None;
             }
             *done = true;
