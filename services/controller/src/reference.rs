@@ -34,8 +34,8 @@ pub enum Behind {
     /// The track holds this very reference (same `seq`, bit-identical): a planner re-sending
     /// its window, e.g. after its link flapped.
     Held,
-    /// Older than the reference in use (lower `seq`, earlier time): the track has passed it
-    /// and could never use it, whatever it says.
+    /// Older than the reference in use (lower `seq`, earlier time) and on the held stream's
+    /// time grid: the track has passed it and could never use it, whatever it says.
     Passed,
     /// Neither: it contradicts what the track holds (a different planner, or a forgery).
     Other,
@@ -91,7 +91,19 @@ impl ReferenceTrack {
             return Behind::Other;
         };
         if seq < front_seq && r.t_ns < front.t_ns {
-            return Behind::Passed;
+            // Passed, and on the held stream's own grid (the period from the track's two
+            // ends): a re-sent reference, not an arbitrary old one (that is refused as stale).
+            let &(back_seq, back) = self.refs.back().expect("non-empty");
+            let on_grid = back_seq > front_seq
+                && (back.t_ns - front.t_ns) % (back_seq - front_seq) == 0
+                && (front_seq - seq)
+                    .checked_mul((back.t_ns - front.t_ns) / (back_seq - front_seq))
+                    .is_some_and(|dt| dt == front.t_ns - r.t_ns);
+            return if on_grid {
+                Behind::Passed
+            } else {
+                Behind::Other
+            };
         }
         match self.refs.binary_search_by_key(&seq, |h| h.0) {
             Ok(i) if self.refs[i].1 == *r => Behind::Held,
@@ -254,6 +266,12 @@ mod tests {
             h.behind(11, &at(11)),
             Behind::Passed,
             "older than the one in use"
+        );
+        let off_grid = Reference { t_ns: 5, ..at(11) };
+        assert_eq!(
+            h.behind(11, &off_grid),
+            Behind::Other,
+            "passed, off the grid"
         );
         assert_eq!(h.behind(12, &at(12)), Behind::Held, "the one in use");
         assert_eq!(h.behind(19, &at(19)), Behind::Held);
