@@ -6,6 +6,7 @@
 //! Nothing here imitates a component; the helpers themselves live in `wmr_loop::procs` and
 //! `wmr_loop::remote`, shared with the demo and the latency bench.
 
+pub mod hog;
 pub mod secure;
 
 use std::path::{Path, PathBuf};

@@ -10,9 +10,7 @@
 //! controller and planner follow it.
 
 use std::collections::HashMap;
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::Arc;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use wmr_tests::*;
 
@@ -47,18 +45,7 @@ fn twenty_real_time_runs_of_the_default_config_under_a_cpu_hog_neither_diverge_n
         "controller and planner up"
     );
 
-    let stop = Arc::new(AtomicBool::new(false));
-    let hog = {
-        let stop = stop.clone();
-        std::thread::spawn(move || {
-            let until = Instant::now() + Duration::from_secs(600);
-            let mut x = 0u64;
-            while !stop.load(Ordering::Relaxed) && Instant::now() < until {
-                x = x.wrapping_mul(6364136223846793005).wrapping_add(1);
-                std::hint::black_box(x);
-            }
-        })
-    };
+    let hog = wmr_tests::hog::CpuHog::start(1);
 
     let sc = Scenario::load(&file).expect("scenario");
     let mut rows = Vec::new();
@@ -109,8 +96,7 @@ fn twenty_real_time_runs_of_the_default_config_under_a_cpu_hog_neither_diverge_n
             num(&e, "max_abs.y_e"),
         ));
     }
-    stop.store(true, Ordering::Relaxed);
-    hog.join().expect("hog");
+    drop(hog);
 
     let diverged = rows.iter().filter(|r| r.0).count();
     assert_eq!(diverged, 0, "{diverged} of {RUNS} runs diverged");

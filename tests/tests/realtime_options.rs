@@ -13,9 +13,7 @@
 //! (root, or `CAP_SYS_NICE`) — the processes would only warn without it, so the test checks
 //! the policy and fails, with that reason, where it is missing.
 
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::Arc;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use wmr_tests::*;
 
@@ -112,27 +110,11 @@ fn run(dir: &std::path::Path, rt: bool, seconds: &str) -> Measured {
 fn the_realtime_options_hold_the_deadlines_under_a_cpu_hog() {
     let seconds = std::env::var("WMR_RT_BENCH_S").unwrap_or_else(|_| "30".into());
     let dir = scratch_dir("realtime-options");
-    let stop = Arc::new(AtomicBool::new(false));
     let cores = std::thread::available_parallelism().map_or(2, |n| n.get());
-    let hogs: Vec<_> = (0..cores)
-        .map(|_| {
-            let stop = stop.clone();
-            std::thread::spawn(move || {
-                let until = Instant::now() + Duration::from_secs(3600);
-                let mut x = 0u64;
-                while !stop.load(Ordering::Relaxed) && Instant::now() < until {
-                    x = x.wrapping_mul(6364136223846793005).wrapping_add(1);
-                    std::hint::black_box(x);
-                }
-            })
-        })
-        .collect();
+    let hog = wmr_tests::hog::CpuHog::start(cores);
     let plain = run(&dir, false, &seconds);
     let rt = run(&dir, true, &seconds);
-    stop.store(true, Ordering::Relaxed);
-    for h in hogs {
-        h.join().unwrap();
-    }
+    drop(hog);
     for (name, m) in [("without", &plain), ("with", &rt)] {
         eprintln!(
             "{name} the real-time options, {cores} hog threads, {} steps: deadline misses {:.4} %, \
