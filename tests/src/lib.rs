@@ -17,7 +17,7 @@ use serde_json::Value;
 pub use wmr_control::ControllerKind;
 pub use wmr_loop::procs::{
     bin, finish_plant, free_endpoint, scenario, scratch_dir, service_config, start_controller,
-    start_planner, start_plant, PlantRun, Proc,
+    start_planner, start_planner_with, start_plant, PlantRun, Proc,
 };
 pub use wmr_loop::remote::{evaluate_trace, WireRecorder};
 pub use wmr_loop::{EvalSummary, Evaluator, Scenario};

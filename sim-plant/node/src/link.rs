@@ -6,9 +6,13 @@
 //! finite, within what any actuator of this class could mean, stop kinds at zero torque),
 //! stamps the arrival time and queues it to the stepping loop. A command that fails is
 //! counted and dropped, never applied.
+//!
+//! Several robots may share one process and one session (a lockstep fleet, `lockstep.rs`):
+//! each robot's link queues its commands, tagged with the robot's index, into one channel
+//! ([`commands`]), so one loop waits on all of them at once.
 
 use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::mpsc::{self, Receiver};
+use std::sync::mpsc::{self, Receiver, Sender};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
@@ -24,10 +28,33 @@ use crate::binding::Binding;
 /// A torque command as it arrived.
 #[derive(Debug, Clone, Copy)]
 pub struct Arrival {
+    /// Index of the robot whose link received it ([`CommandSink::robot`]).
+    pub robot: usize,
     /// The decoded, validated command.
     pub cmd: TorqueCommand,
     /// When its callback ran.
     pub at: Instant,
+}
+
+/// Where a link queues the commands it accepted: the robot's index and the shared channel.
+#[derive(Debug, Clone)]
+pub struct CommandSink {
+    /// The robot's index in its process (0 for a single robot).
+    pub robot: usize,
+    tx: Sender<Arrival>,
+}
+
+impl CommandSink {
+    /// The sink of robot `robot` into `tx`.
+    pub fn new(robot: usize, tx: Sender<Arrival>) -> Self {
+        CommandSink { robot, tx }
+    }
+}
+
+/// A channel for the commands of one or more links: the sending side is cloned into each
+/// robot's [`CommandSink`], the stepping loop receives all of them in arrival order.
+pub fn commands() -> (Sender<Arrival>, Receiver<Arrival>) {
+    mpsc::channel()
 }
 
 /// The plant's Zenoh endpoints for one robot.
@@ -36,8 +63,6 @@ pub struct PlantLink {
     robot: String,
     sensors: Publisher<'static>,
     truth: Option<Publisher<'static>>,
-    /// Commands in arrival order.
-    pub torques: Receiver<Arrival>,
     /// Commands that failed decoding or validation.
     pub rejected: Arc<AtomicU64>,
     /// Commands not from the bound controller, or put on another key (a wildcard).
@@ -50,15 +75,19 @@ pub struct PlantLink {
 }
 
 impl PlantLink {
-    /// Declares the plant's publishers and the torque subscriber; `truth` adds the
-    /// simulator-only truth stream.
+    /// Declares the plant's publishers and the torque subscriber for `robot`; accepted
+    /// commands go to `sink`; `truth` adds the simulator-only truth stream.
     pub async fn declare(
         session: &Session,
         robot: &str,
         truth: bool,
+        sink: CommandSink,
     ) -> Result<PlantLink, LinkError> {
         let zerr = |e: zenoh::Error| LinkError::Open(e.to_string());
-        let (ttx, trx) = mpsc::channel();
+        let CommandSink {
+            robot: index,
+            tx: ttx,
+        } = sink;
         let rejected = Arc::new(AtomicU64::new(0));
         let rej = rejected.clone();
         let foreign = Arc::new(AtomicU64::new(0));
@@ -115,7 +144,11 @@ impl PlantLink {
                     });
                 match checked {
                     Ok(cmd) => {
-                        let _ = ttx.send(Arrival { cmd, at });
+                        let _ = ttx.send(Arrival {
+                            robot: index,
+                            cmd,
+                            at,
+                        });
                     }
                     Err(e) => {
                         let n = rej.fetch_add(1, Ordering::Relaxed) + 1;
@@ -138,7 +171,6 @@ impl PlantLink {
             robot: robot.to_string(),
             sensors: publisher(session, Stream::Sensors, robot).await?,
             truth,
-            torques: trx,
             rejected,
             foreign,
             binding,

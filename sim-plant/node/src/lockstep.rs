@@ -13,14 +13,20 @@
 //! awaited answer is the one to that (seq, t_ns). A period whose sample is lost (or not yet
 //! due under latency) publishes nothing, waits for nothing and applies the last torque
 //! answered, exactly as the one-process run (`wmr_loop::run`) holds it.
+//!
+//! Several robots in one process ([`run`] on a slice of [`Robot`]s, one session) step
+//! concurrently: each waits only on its own answer, so N robots keep N round trips in flight
+//! and a campaign's throughput is not one round trip per step. Each robot's run is the one it
+//! would have alone: nothing of one robot's loop depends on another's.
 
-use std::sync::mpsc::RecvTimeoutError;
+use std::sync::atomic::Ordering;
+use std::sync::mpsc::{Receiver, RecvTimeoutError};
 use std::time::{Duration, Instant};
 
-use wmr_protocol::{CommandKind, TorqueCommand};
+use wmr_protocol::{CommandKind, SensorSample, TorqueCommand};
 use wmr_sim::Simulation;
 
-use crate::link::PlantLink;
+use crate::link::{Arrival, PlantLink};
 use crate::stats::{Latency, LoopStats};
 use crate::wire;
 
@@ -28,8 +34,10 @@ use crate::wire;
 #[derive(Debug, thiserror::Error)]
 pub enum LockstepError {
     /// No answer to a sample in time.
-    #[error("no answer to sample {seq} (t = {t_s:.3} s) within {timeout_s} s: is wmr-controller running for this robot?")]
+    #[error("robot {robot}: no answer to sample {seq} (t = {t_s:.3} s) within {timeout_s} s: is wmr-controller running for this robot?")]
     ControllerSilent {
+        /// The robot.
+        robot: String,
         /// Sample waiting for an answer.
         seq: u64,
         /// Its simulation time [s].
@@ -39,9 +47,11 @@ pub enum LockstepError {
     },
     /// The controller refused a sample this plant produced.
     #[error(
-        "the controller refused sample {seq} (t = {t_s:.3} s): see its log and status counters"
+        "robot {robot}: the controller refused sample {seq} (t = {t_s:.3} s): see its log and status counters"
     )]
     Refused {
+        /// The robot.
+        robot: String,
         /// The refused sample.
         seq: u64,
         /// Its simulation time [s].
@@ -83,75 +93,169 @@ pub fn judge(cmd: &TorqueCommand, seq: u64, t_ns: u64) -> Verdict {
     }
 }
 
-/// Runs `sim` to its end in lockstep. `progress` is called after every step.
+/// One robot of a lockstep run: its simulation and its link.
+pub struct Robot {
+    /// The robot's id (`wmr/<id>/…`).
+    pub id: String,
+    /// Its simulation.
+    pub sim: Simulation,
+    /// Its endpoints; its commands arrive tagged with this robot's index in the run.
+    pub link: PlantLink,
+}
+
+/// The sample a robot waits on.
+struct Pending {
+    sample: SensorSample,
+    /// When it was first sent (the silence timeout counts from here).
+    sent: Instant,
+    /// When it was last sent (the round trip and the retry count from here).
+    last_send: Instant,
+}
+
+/// One robot's loop state between its steps.
+struct Stepper {
+    pending: Option<Pending>,
+    last_tau: [f64; 2],
+    to_drop: Option<u64>,
+    rtt: Latency,
+    stats: LoopStats,
+    finished: Option<Instant>,
+}
+
+impl Stepper {
+    /// Steps `robot` until it has a sample to wait on (periods whose sample is lost hold the
+    /// last torque and wait for nothing), or to its end.
+    fn advance(&mut self, robot: &mut Robot, progress: &mut impl FnMut(&Simulation)) {
+        while !robot.sim.is_done() {
+            let step = robot.sim.sample();
+            let Some(m) = step.sent else {
+                robot.sim.apply(self.last_tau);
+                progress(&robot.sim);
+                continue;
+            };
+            let sample = wire::sensor_sample(step.sent_k, &m);
+            let sent = robot
+                .link
+                .publish_step(&sample, &wire::plant_truth(step.k, &step.truth));
+            self.pending = Some(Pending {
+                sample,
+                sent,
+                last_send: sent,
+            });
+            return;
+        }
+        self.finished = Some(Instant::now());
+    }
+}
+
+/// Runs every robot's simulation to its end in lockstep, all at once: each robot steps as
+/// soon as the answer to its own sample arrives (`commands`, the channel its link feeds),
+/// so N robots keep N round trips in flight. Each robot's run is exactly what it would be
+/// alone. `progress` is called after every step of any robot. The statistics are per robot,
+/// in `robots`' order.
 pub fn run(
-    sim: &mut Simulation,
-    link: &mut PlantLink,
+    robots: &mut [Robot],
+    commands: &Receiver<Arrival>,
     opts: LockstepOptions,
     mut progress: impl FnMut(&Simulation),
-) -> Result<LoopStats, LockstepError> {
-    let mut rtt = Latency::default();
-    let mut stats = LoopStats {
-        clock: "lockstep".into(),
-        ..Default::default()
-    };
-    let mut to_drop = opts.drop_answer_to;
-    let mut last_tau = [0.0; 2];
+) -> Result<Vec<LoopStats>, LockstepError> {
     let start = Instant::now();
-    while !sim.is_done() {
-        let step = sim.sample();
-        let Some(m) = step.sent else {
-            sim.apply(last_tau);
-            progress(sim);
-            continue;
-        };
-        let s = wire::sensor_sample(step.sent_k, &m);
-        let sent = link.publish_step(&s, &wire::plant_truth(step.k, &step.truth));
-        let mut last_send = sent;
-        let tau = loop {
-            match link.torques.recv_timeout(opts.retry) {
-                Ok(a) => match judge(&a.cmd, s.seq, s.t_ns) {
-                    Verdict::Apply(_) if to_drop == Some(s.seq) => {
-                        to_drop = None;
-                        stats.dropped_on_purpose += 1;
+    let mut steppers: Vec<Stepper> = robots
+        .iter()
+        .map(|_| Stepper {
+            pending: None,
+            last_tau: [0.0; 2],
+            to_drop: opts.drop_answer_to,
+            rtt: Latency::default(),
+            stats: LoopStats {
+                clock: "lockstep".into(),
+                ..Default::default()
+            },
+            finished: None,
+        })
+        .collect();
+    for (st, robot) in steppers.iter_mut().zip(robots.iter_mut()) {
+        st.advance(robot, &mut progress);
+    }
+    // Retries and the silence timeout are checked this often, whatever arrives.
+    let check_every = (opts.retry / 2).max(Duration::from_micros(500));
+    let mut next_check = Instant::now() + check_every;
+    while steppers.iter().any(|s| s.pending.is_some()) {
+        let wait = next_check.saturating_duration_since(Instant::now());
+        match commands.recv_timeout(wait) {
+            Ok(a) => {
+                let (Some(st), Some(robot)) = (steppers.get_mut(a.robot), robots.get_mut(a.robot))
+                else {
+                    continue;
+                };
+                let Some(p) = &st.pending else {
+                    st.stats.ignored += 1;
+                    continue;
+                };
+                match judge(&a.cmd, p.sample.seq, p.sample.t_ns) {
+                    Verdict::Apply(_) if st.to_drop == Some(p.sample.seq) => {
+                        st.to_drop = None;
+                        st.stats.dropped_on_purpose += 1;
                     }
                     Verdict::Apply(tau) => {
-                        rtt.record_ns(a.at.saturating_duration_since(last_send).as_nanos() as u64);
-                        break tau;
+                        st.rtt.record_ns(
+                            a.at.saturating_duration_since(p.last_send).as_nanos() as u64
+                        );
+                        st.pending = None;
+                        st.last_tau = tau;
+                        robot.sim.apply(tau);
+                        progress(&robot.sim);
+                        st.advance(robot, &mut progress);
                     }
                     Verdict::Refused => {
                         return Err(LockstepError::Refused {
-                            seq: s.seq,
-                            t_s: s.t_ns as f64 * 1e-9,
+                            robot: robot.id.clone(),
+                            seq: p.sample.seq,
+                            t_s: p.sample.t_ns as f64 * 1e-9,
                         })
                     }
-                    Verdict::Ignore => stats.ignored += 1,
-                },
-                Err(RecvTimeoutError::Timeout) => {}
-                Err(RecvTimeoutError::Disconnected) => unreachable!("the link owns the sender"),
+                    Verdict::Ignore => st.stats.ignored += 1,
+                }
             }
-            if sent.elapsed() > opts.timeout {
+            Err(RecvTimeoutError::Timeout) => {}
+            // Every link holds a sender for as long as it lives, and the robots own the links.
+            Err(RecvTimeoutError::Disconnected) => unreachable!("the links own the senders"),
+        }
+        let now = Instant::now();
+        if now < next_check {
+            continue;
+        }
+        next_check = now + check_every;
+        for (st, robot) in steppers.iter_mut().zip(robots.iter_mut()) {
+            let Some(p) = &mut st.pending else { continue };
+            if now.saturating_duration_since(p.sent) > opts.timeout {
                 return Err(LockstepError::ControllerSilent {
-                    seq: s.seq,
-                    t_s: s.t_ns as f64 * 1e-9,
+                    robot: robot.id.clone(),
+                    seq: p.sample.seq,
+                    t_s: p.sample.t_ns as f64 * 1e-9,
                     timeout_s: opts.timeout.as_secs_f64(),
                 });
             }
-            if last_send.elapsed() >= opts.retry {
-                last_send = link.publish_sample(&s);
-                stats.retransmits += 1;
+            if now.saturating_duration_since(p.last_send) >= opts.retry {
+                p.last_send = robot.link.publish_sample(&p.sample);
+                st.stats.retransmits += 1;
             }
-        };
-        last_tau = tau;
-        sim.apply(tau);
-        progress(sim);
+        }
     }
-    stats.steps = sim.step_index();
-    stats.steps_per_s = stats.steps as f64 / start.elapsed().as_secs_f64();
-    stats.rtt = rtt.percentiles();
-    stats.rejected = link.rejected.load(std::sync::atomic::Ordering::Relaxed);
-    stats.foreign = link.foreign.load(std::sync::atomic::Ordering::Relaxed);
-    Ok(stats)
+    Ok(steppers
+        .into_iter()
+        .zip(robots.iter())
+        .map(|(st, robot)| {
+            let mut stats = st.stats;
+            let wall = st.finished.unwrap_or_else(Instant::now) - start;
+            stats.steps = robot.sim.step_index();
+            stats.steps_per_s = stats.steps as f64 / wall.as_secs_f64();
+            stats.rtt = st.rtt.percentiles();
+            stats.rejected = robot.link.rejected.load(Ordering::Relaxed);
+            stats.foreign = robot.link.foreign.load(Ordering::Relaxed);
+            stats
+        })
+        .collect())
 }
 
 #[cfg(test)]

@@ -14,12 +14,13 @@
 //! the samples actually published: a sample is late when its answer arrives after the end of
 //! the period it was published in, missing when no answer arrives.
 
+use std::sync::mpsc::Receiver;
 use std::time::{Duration, Instant};
 
 use wmr_protocol::{CommandKind, TorqueCommand};
 use wmr_sim::Simulation;
 
-use crate::link::PlantLink;
+use crate::link::{Arrival, PlantLink};
 use crate::stats::{Latency, LoopStats};
 use crate::wire;
 
@@ -109,10 +110,11 @@ impl Hold {
     }
 }
 
-/// Runs `sim` to its end on the wall clock.
+/// Runs `sim` to its end on the wall clock; `commands` is the channel `link` feeds.
 pub fn run(
     sim: &mut Simulation,
     link: &mut PlantLink,
+    commands: &Receiver<Arrival>,
     opts: RealtimeOptions,
     mut progress: impl FnMut(&Simulation),
 ) -> LoopStats {
@@ -149,7 +151,7 @@ pub fn run(
         if late_by >= period {
             stats.overruns += 1;
         }
-        while let Ok(a) = link.torques.try_recv() {
+        while let Ok(a) = commands.try_recv() {
             let j = a.cmd.seq as usize;
             if a.cmd.kind == CommandKind::Answer && j < total && arrived_at[j].is_none() {
                 arrived_at[j] = Some(a.at);
@@ -173,7 +175,7 @@ pub fn run(
         progress(sim);
     }
     std::thread::sleep(Duration::from_millis(50));
-    while let Ok(a) = link.torques.try_recv() {
+    while let Ok(a) = commands.try_recv() {
         let j = a.cmd.seq as usize;
         if a.cmd.kind == CommandKind::Answer && j < total && arrived_at[j].is_none() {
             arrived_at[j] = Some(a.at);

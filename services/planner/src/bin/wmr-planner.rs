@@ -2,9 +2,12 @@
 //! clock.
 //!
 //! ```text
-//! wmr-planner --scenario sim-plant/scenarios/paper-circle-slip.toml [--robot ID]
+//! wmr-planner --scenario sim-plant/scenarios/paper-circle-slip.toml [--robot ID[=SCENARIO] ...]
 //!     [--zenoh-config FILE | --zenoh-connect EP ...]
 //! ```
+//! `--robot` may be repeated: one process then plans for every robot given (a lockstep
+//! fleet), each on `--scenario` or its own `ID=SCENARIO`, each exactly as a planner of its own
+//! would (its own status subscriber, reference publisher and liveliness token).
 //! Reads the scenario's `[planner]` table. Learns the robot's clock from the controller's
 //! status (`t_ns` of the last sample it stepped, 50 Hz; not from the 1 kHz sensor stream,
 //! whose fan-out to a second subscriber measurably slowed the loop) and keeps the references
@@ -35,9 +38,9 @@ struct Args {
     /// Scenario TOML file (its `[planner]` table).
     #[arg(long, value_name = "FILE")]
     scenario: PathBuf,
-    /// Robot id.
-    #[arg(long, default_value = "r1")]
-    robot: String,
+    /// Robot id, optionally with its own scenario file (`ID=FILE`); repeat for several robots.
+    #[arg(long = "robot", value_name = "ID[=SCENARIO]", default_value = "r1")]
+    robots: Vec<String>,
     #[command(flatten)]
     zenoh: ZenohArgs,
 }
@@ -53,19 +56,62 @@ fn robot_time(payload: &[u8]) -> Option<u64> {
 }
 
 async fn run(args: Args) -> Result<(), String> {
-    keys::check_robot_id(&args.robot).map_err(|e| e.to_string())?;
-    let spec = PlannerSpec::load_scenario(&args.scenario).map_err(|e| e.to_string())?;
-    let mut planner = Planner::new(spec);
+    let mut plans = Vec::with_capacity(args.robots.len());
+    for arg in &args.robots {
+        let (robot, file) = match arg.split_once('=') {
+            Some((id, file)) => (id, PathBuf::from(file)),
+            None => (arg.as_str(), args.scenario.clone()),
+        };
+        keys::check_robot_id(robot).map_err(|e| format!("--robot {arg}: {e}"))?;
+        if plans.iter().any(|(r, _)| r == robot) {
+            return Err(format!("--robot {robot} given twice"));
+        }
+        let spec =
+            PlannerSpec::load_scenario(&file).map_err(|e| format!("{}: {e}", file.display()))?;
+        plans.push((robot.to_string(), spec));
+    }
     let session = open_session(&args.zenoh, Role::Client)
         .await
         .map_err(|e| e.to_string())?;
-    let publisher = publisher(&session, Stream::Reference, &args.robot)
+    let (stop_tx, stop_rx) = watch::channel(false);
+    let mut tasks = tokio::task::JoinSet::new();
+    for (robot, spec) in plans {
+        tasks.spawn(serve(session.clone(), robot, spec, stop_rx.clone()));
+    }
+    let mut signal = Box::pin(shutdown_signal());
+    let mut result = Ok(());
+    tokio::select! {
+        _ = &mut signal => {}
+        Some(done) = tasks.join_next() => {
+            // A robot's planner ended on its own: that is an error (it runs until a signal).
+            result = done.map_err(|e| e.to_string()).and_then(|r| r);
+        }
+    }
+    let _ = stop_tx.send(true);
+    while let Some(done) = tasks.join_next().await {
+        if let Err(e) = done.map_err(|e| e.to_string()).and_then(|r| r) {
+            result = result.and(Err(e));
+        }
+    }
+    let _ = session.close().await;
+    result
+}
+
+/// Plans for `robot` until `stop` turns true.
+async fn serve(
+    session: zenoh::Session,
+    robot: String,
+    spec: PlannerSpec,
+    mut stop: watch::Receiver<bool>,
+) -> Result<(), String> {
+    let mut planner = Planner::new(spec);
+    let publisher = publisher(&session, Stream::Reference, &robot)
         .await
         .map_err(|e| e.to_string())?;
     // Newest robot time seen; the callback only stores it, the loop below publishes.
     let (clock_tx, mut clock_rx) = watch::channel::<Option<u64>>(None);
     let _status = session
-        .declare_subscriber(keys::status(&args.robot))
+        .declare_subscriber(keys::status(&robot))
         .callback(move |s| {
             if let Some(t) = robot_time(&s.payload().to_bytes()) {
                 clock_tx.send_if_modified(|cur| {
@@ -88,7 +134,7 @@ async fn run(args: Args) -> Result<(), String> {
         .map_err(|e| e.to_string())?
         .matching()
     {
-        tracing::info!(robot = %args.robot, "waiting for a controller to subscribe");
+        tracing::info!(robot = %robot, "waiting for a controller to subscribe");
         loop {
             let st = matching.recv_async().await.map_err(|e| e.to_string())?;
             if st.matching() {
@@ -109,22 +155,21 @@ async fn run(args: Args) -> Result<(), String> {
     publish(&due)?;
     let _alive = session
         .liveliness()
-        .declare_token(keys::planner_alive(&args.robot))
+        .declare_token(keys::planner_alive(&robot))
         .await
         .map_err(|e| e.to_string())?;
-    tracing::info!(robot = %args.robot, published = due.len(), "planner running");
-    let mut stop = Box::pin(shutdown_signal());
+    tracing::info!(robot = %robot, published = due.len(), "planner running");
     let mut matched = true;
     loop {
         tokio::select! {
-            _ = &mut stop => break,
+            _ = stop.wait_for(|s| *s) => break,
             status = matching.recv_async() => {
                 let Ok(status) = status else { break };
                 if status.matching() && !matched {
                     // A (re)started controller holds no references: send it the window.
                     let t = *clock_rx.borrow();
                     planner.window(t, &mut due);
-                    tracing::info!(robot = %args.robot, resent = due.len(), "controller subscribed: reference window re-sent");
+                    tracing::info!(robot = %robot, resent = due.len(), "controller subscribed: reference window re-sent");
                     publish(&due)?;
                 }
                 matched = status.matching();
@@ -142,7 +187,6 @@ async fn run(args: Args) -> Result<(), String> {
         }
     }
     drop(_alive);
-    let _ = session.close().await;
     Ok(())
 }
 

@@ -49,7 +49,7 @@ use std::time::Duration;
 use clap::Parser;
 use wmr_link::Profile;
 use wmr_loop::{procs, Scenario};
-use wmr_plant::link::PlantLink;
+use wmr_plant::link::{CommandSink, PlantLink};
 use wmr_protocol::{keys, SensorSample, TorqueCommand, WireMessage, HEADER_LEN};
 use wmr_sim::Simulation;
 use zenoh::Wait;
@@ -119,15 +119,16 @@ fn start_rig(
         .wait()
         .map_err(|e| format!("zenoh ({}): {e}", profile.name()))?;
     let timeout = Duration::from_millis(args.answer_timeout_ms.max(1));
+    let (tx, commands) = wmr_plant::link::commands();
     let (link, raw) = rt.block_on(async {
-        let link = PlantLink::declare(&session, robot, true)
+        let link = PlantLink::declare(&session, robot, true, CommandSink::new(0, tx))
             .await
             .map_err(|e| e.to_string())?;
         Ok::<_, String>((link, RawProbe::declare(&session, tag, timeout).await?))
     })?;
     let controller = children.wait_ready(&plan, robot)?;
     let mut probes = Probes {
-        plant: LoopProbe::new(sim, link, timeout),
+        plant: LoopProbe::new(sim, link, commands, timeout),
         raw,
         kernel,
     };

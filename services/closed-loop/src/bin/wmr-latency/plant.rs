@@ -3,9 +3,10 @@
 //! sensor sample and truth out, validated torque commands in), exactly as `wmr-plant` does.
 //! Only an `Answer` to the awaited sample counts as its reply (`wmr_plant::lockstep::judge`).
 
+use std::sync::mpsc::Receiver;
 use std::time::{Duration, Instant};
 
-use wmr_plant::link::PlantLink;
+use wmr_plant::link::{Arrival, PlantLink};
 use wmr_plant::lockstep::{judge, Verdict};
 use wmr_plant::wire::{plant_truth, sensor_sample};
 use wmr_protocol::SensorSample;
@@ -18,17 +19,26 @@ const PRIME_RETRY: Duration = Duration::from_millis(20);
 pub struct LoopProbe {
     sim: Simulation,
     link: PlantLink,
+    /// The commands `link` accepted.
+    commands: Receiver<Arrival>,
     /// Torque held when an answer is lost (zero-order hold) [N·m].
     tau: [f64; 2],
     timeout: Duration,
 }
 
 impl LoopProbe {
-    /// A base running `sim` over `link`; an answer later than `timeout` counts as lost.
-    pub fn new(sim: Simulation, link: PlantLink, timeout: Duration) -> LoopProbe {
+    /// A base running `sim` over `link` (which feeds `commands`); an answer later than
+    /// `timeout` counts as lost.
+    pub fn new(
+        sim: Simulation,
+        link: PlantLink,
+        commands: Receiver<Arrival>,
+        timeout: Duration,
+    ) -> LoopProbe {
         LoopProbe {
             sim,
             link,
+            commands,
             tau: [0.0; 2],
             timeout,
         }
@@ -43,7 +53,7 @@ impl LoopProbe {
         let until = Instant::now() + within;
         loop {
             let left = until.saturating_duration_since(Instant::now());
-            let Ok(a) = self.link.torques.recv_timeout(left) else {
+            let Ok(a) = self.commands.recv_timeout(left) else {
                 return Ok(None);
             };
             match judge(&a.cmd, s.seq, s.t_ns) {
