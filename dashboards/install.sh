@@ -4,8 +4,9 @@
 # - System packages the headless Rerun viewer needs (software Vulkan/GL rendering) are
 #   installed with apt-get only if missing.
 # - The venv is created once; `pip install -e dashboards[test]` and `pip install -e
-#   sim-plant/mujoco[test]` (the MuJoCo plant, which uses the dashboard's codec) run again only
-#   when either pyproject.toml changed (a stamp file records their hash).
+#   sim-plant/mujoco[test]` (the MuJoCo plant, which uses the dashboard's codec) and `pip
+#   install -e protocol/ros2/python` (rosbags' golden ROS 2 payloads for the wmr-ros2 tests) run
+#   again only when any of these pyproject.toml files changed (a stamp file records their hash).
 #
 # Usage: dashboards/install.sh            (WMR_VENV=/other/path to put the venv elsewhere)
 set -euo pipefail
@@ -63,15 +64,17 @@ fi
 
 stamp="$venv/.wmr-dashboard-installed"
 mujoco="$repo/sim-plant/mujoco"
-want="$(cat "$here/pyproject.toml" "$mujoco/pyproject.toml" | sha256sum | cut -d' ' -f1)"
+ros2golden="$repo/protocol/ros2/python"
+want="$(cat "$here/pyproject.toml" "$mujoco/pyproject.toml" "$ros2golden/pyproject.toml" | sha256sum | cut -d' ' -f1)"
 if [[ -f "$stamp" && "$(cat "$stamp")" == "$want" ]] &&
-    "$venv/bin/python" -c 'import wmr_dashboard, wmr_mujoco, mujoco, zenoh, rerun, matplotlib, pytest' 2>/dev/null; then
+    "$venv/bin/python" -c 'import wmr_dashboard, wmr_mujoco, wmr_ros2_golden, rosbags, mujoco, zenoh, rerun, matplotlib, pytest' 2>/dev/null; then
     log "up to date ($venv)"
 else
-    log "pip install -e dashboards[test] sim-plant/mujoco[test] into $venv"
+    log "pip install -e dashboards[test] sim-plant/mujoco[test] protocol/ros2/python into $venv"
     "$venv/bin/python" -m pip install -q --upgrade pip >/dev/null 2>&1 || true
     "$venv/bin/python" -m pip install -q -e "$here[test]"
     "$venv/bin/python" -m pip install -q -e "$mujoco[test]"
+    "$venv/bin/python" -m pip install -q -e "$ros2golden"
     echo "$want" >"$stamp"
 fi
 log "ok: $venv/bin/wmr-dashboard"

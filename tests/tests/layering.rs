@@ -109,6 +109,8 @@ fn no_system_depends_on_another() {
         &["wmr-model", "wmr-control", "wmr-sim", "wmr-link"],
     );
     never("wmr-model", &["wmr-protocol", "wmr-control", "wmr-sim"]);
+    // The ROS 2 message layer is pure: it knows no other crate of the workspace.
+    assert_eq!(closure(&g, "wmr-ros2"), BTreeSet::new());
     // Only the closed-loop crate (scenarios, wmr-eval, the demo and the latency bench) and the
     // integration tests above it join plant, planner and controller.
     for (krate, deps) in &g {
