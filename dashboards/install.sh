@@ -5,8 +5,10 @@
 #   installed with apt-get only if missing.
 # - The venv is created once; `pip install -e dashboards[test]` and `pip install -e
 #   sim-plant/mujoco[test]` (the MuJoCo plant, which uses the dashboard's codec) and `pip
-#   install -e protocol/ros2/python` (rosbags' golden ROS 2 payloads for the wmr-ros2 tests) run
-#   again only when any of these pyproject.toml files changed (a stamp file records their hash).
+#   install -e protocol/ros2/python` (rosbags' golden ROS 2 payloads for the wmr-ros2 tests) and
+#   `pip install -e sim-plant/ros2-base` (the simulated ROS 2 base of tests/tests/ros2_base.rs)
+#   run again only when any of these pyproject.toml files changed (a stamp file records their
+#   hash).
 #
 # Usage: dashboards/install.sh            (WMR_VENV=/other/path to put the venv elsewhere)
 set -euo pipefail
@@ -65,16 +67,18 @@ fi
 stamp="$venv/.wmr-dashboard-installed"
 mujoco="$repo/sim-plant/mujoco"
 ros2golden="$repo/protocol/ros2/python"
-want="$(cat "$here/pyproject.toml" "$mujoco/pyproject.toml" "$ros2golden/pyproject.toml" | sha256sum | cut -d' ' -f1)"
+ros2base="$repo/sim-plant/ros2-base"
+want="$(cat "$here/pyproject.toml" "$mujoco/pyproject.toml" "$ros2golden/pyproject.toml" "$ros2base/pyproject.toml" | sha256sum | cut -d' ' -f1)"
 if [[ -f "$stamp" && "$(cat "$stamp")" == "$want" ]] &&
-    "$venv/bin/python" -c 'import wmr_dashboard, wmr_mujoco, wmr_ros2_golden, rosbags, mujoco, zenoh, rerun, matplotlib, pytest' 2>/dev/null; then
+    "$venv/bin/python" -c 'import wmr_dashboard, wmr_mujoco, wmr_ros2_golden, wmr_ros2_base, rosbags, mujoco, zenoh, rerun, matplotlib, pytest' 2>/dev/null; then
     log "up to date ($venv)"
 else
-    log "pip install -e dashboards[test] sim-plant/mujoco[test] protocol/ros2/python into $venv"
+    log "pip install -e dashboards[test] sim-plant/mujoco[test] protocol/ros2/python sim-plant/ros2-base into $venv"
     "$venv/bin/python" -m pip install -q --upgrade pip >/dev/null 2>&1 || true
     "$venv/bin/python" -m pip install -q -e "$here[test]"
     "$venv/bin/python" -m pip install -q -e "$mujoco[test]"
     "$venv/bin/python" -m pip install -q -e "$ros2golden"
+    "$venv/bin/python" -m pip install -q -e "$ros2base"
     echo "$want" >"$stamp"
 fi
 log "ok: $venv/bin/wmr-dashboard"

@@ -92,6 +92,8 @@ pub struct ServiceConfig {
     pub limits: Limits,
     /// `[controller]`.
     pub controller: ControllerConfig,
+    /// `[ros2]`: the ROS 2 profile (off by default).
+    pub ros2: crate::ros2::Ros2Settings,
 }
 
 /// Why a configuration was refused.
@@ -169,6 +171,7 @@ impl ServiceConfig {
     /// Checks the values a TOML parser cannot.
     pub fn validate(&self) -> Result<(), ConfigError> {
         let s = &self.service;
+        self.ros2.check(&s.robots).map_err(ConfigError::Invalid)?;
         s.realtime
             .validate()
             .map_err(|e| ConfigError::Invalid(format!("service.realtime: {e}")))?;

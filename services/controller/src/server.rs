@@ -74,6 +74,8 @@ struct Outputs {
     status: Publisher<'static>,
     /// This controller's id (its Zenoh session id), attached to every put.
     me: String,
+    /// The ROS 2 profile's outputs, for the robot it serves (`[ros2]`).
+    ros2: Option<Arc<crate::ros2::node::RosOutputs>>,
 }
 
 impl Outputs {
@@ -94,6 +96,9 @@ impl Outputs {
             if let Err(e) = self.status.put(b).attachment(me).wait() {
                 tracing::warn!(robot, "status not published: {e}");
             }
+        }
+        if let Some(r) = &self.ros2 {
+            r.publish(out);
         }
     }
 }
@@ -127,15 +132,25 @@ impl Robot {
         self.state.lock().unwrap_or_else(|p| p.into_inner())
     }
 
+    /// The robot's id.
+    pub fn id(&self) -> &str {
+        &self.id
+    }
+
     fn on_sensor(&self, sample: &zenoh::sample::Sample) {
-        let now = Instant::now();
         let key = sample.key_expr().as_str();
-        let mut lp = self.lock();
         if key != self.sensors_key {
-            return lp.on_misrouted(true, key);
+            return self.lock().on_misrouted(true, key);
         }
+        self.on_sensor_payload(&sample.payload().to_bytes());
+    }
+
+    /// Steps a sensor sample (the encoded message) and publishes what it produced.
+    pub fn on_sensor_payload(&self, payload: &[u8]) {
+        let now = Instant::now();
+        let mut lp = self.lock();
         let accepted = lp.counters().sensor_accepted;
-        let out = lp.on_sensor(&sample.payload().to_bytes(), now);
+        let out = lp.on_sensor(payload, now);
         self.outputs.publish(&self.id, &out);
         if lp.counters().sensor_accepted > accepted {
             // The reference budget follows the robot's clock.
@@ -149,6 +164,15 @@ impl Robot {
     }
 
     fn on_reference(&self, sample: &zenoh::sample::Sample) {
+        let key = sample.key_expr().as_str();
+        if key != self.reference_key {
+            return self.lock().on_misrouted(false, key);
+        }
+        self.on_reference_payload(&sample.payload().to_bytes());
+    }
+
+    /// Takes a reference (the encoded message), within the reference rate limit.
+    pub fn on_reference_payload(&self, payload: &[u8]) {
         let now = Instant::now();
         {
             let mut b = self
@@ -168,12 +192,7 @@ impl Robot {
                 return;
             }
         }
-        let key = sample.key_expr().as_str();
-        let mut lp = self.lock();
-        if key != self.reference_key {
-            return lp.on_misrouted(false, key);
-        }
-        lp.on_reference(&sample.payload().to_bytes());
+        self.lock().on_reference(payload);
     }
 
     /// Watchdog and status check; returns when it must run again at the latest.
@@ -411,14 +430,36 @@ impl Service {
             checkpoint::restore(file, lp.controller_mut());
         }
         let s = &config.service;
+        let ros2 = &config.ros2;
+        let ros2_outputs = if ros2.enabled && ros2.robot == id {
+            let geometry = &config.controller.robot;
+            Some(
+                crate::ros2::node::RosOutputs::declare(session, ros2, geometry.r, geometry.b)
+                    .await
+                    .map_err(ServeError::Zenoh)?,
+            )
+        } else {
+            None
+        };
         let robot = Arc::new(Robot {
             id: id.to_string(),
             state: Mutex::new(lp),
             outputs: Outputs {
-                torque: publisher(session, Stream::Torque, id).await?,
+                // Output mode `velocity`: the commands are wheel speeds, on `wheel_speed`.
+                torque: publisher(
+                    session,
+                    if config.controller.mode == wmr_control::OutputMode::Velocity {
+                        Stream::WheelSpeed
+                    } else {
+                        Stream::Torque
+                    },
+                    id,
+                )
+                .await?,
                 slip: publisher(session, Stream::Slip, id).await?,
                 status: publisher(session, Stream::Status, id).await?,
                 me: me.clone(),
+                ros2: ros2_outputs.clone(),
             },
             budgets: Budgets {
                 reference: Mutex::new((
@@ -466,6 +507,13 @@ impl Service {
             .await
             .map_err(zerr)?;
         self._subscribers.push(sensors);
+        if let Some(outputs) = ros2_outputs {
+            let subs = crate::ros2::node::declare_inputs(session, ros2, robot.clone(), outputs)
+                .await
+                .map_err(ServeError::Zenoh)?;
+            tracing::info!(robot = id, format = ?ros2.key_format, domain = ros2.domain_id, "serving the ROS 2 profile");
+            self._subscribers.extend(subs);
+        }
 
         let r = robot.clone();
         let described = described.clone();

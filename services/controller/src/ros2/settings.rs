@@ -1,0 +1,204 @@
+//! `[ros2]`: the ROS 2 profile of the service — which robot is served over ROS 2 topics, in
+//! which key format, on which topics, joints and frames (REP-103 / REP-105: SI units, `odom`
+//! and `base_link` frames).
+//!
+//! Topic names follow ROS 2's rules: a relative name (`joint_states`) is resolved in the
+//! robot's `namespace` (`/bot1/joint_states`), an absolute one (`/joint_states`) is taken as
+//! it is.
+
+use serde::{Deserialize, Serialize};
+
+/// How ROS 2 topics appear on Zenoh.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum KeyFormat {
+    /// `rmw_zenoh`: `<domain>/<topic>/<type>/<RIHS01 hash>`, each sample with rmw_zenoh's
+    /// attachment (sequence number, source timestamp, publisher GID).
+    RmwZenoh,
+    /// `zenoh-bridge-ros2dds`: the topic name (without its leading `/`) as the key, under the
+    /// bridge's own namespace; no attachment.
+    Bridge,
+}
+
+/// What the controller commands the base's ros2_control controller with.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CommandInterface {
+    /// `effort_controllers/JointGroupEffortController`: wheel torques [N·m].
+    Effort,
+}
+
+/// `[ros2]` section.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Ros2Settings {
+    /// Serve `robot` over ROS 2 topics as well as over the native keys.
+    pub enabled: bool,
+    /// The robot id (one of `service.robots`) the ROS 2 robot is served as.
+    pub robot: String,
+    /// Key format on Zenoh.
+    pub key_format: KeyFormat,
+    /// ROS domain id (`ROS_DOMAIN_ID`; rmw_zenoh's key prefix).
+    pub domain_id: u32,
+    /// The robot's ROS namespace (`""` or e.g. `"/bot1"`); relative topic names resolve in it.
+    pub namespace: String,
+    /// `zenoh-bridge-ros2dds` only: the bridge's `namespace` setting (`"/"` for none).
+    pub bridge_namespace: String,
+    /// Name of the left wheel's joint in `sensor_msgs/JointState` and of the first entry of
+    /// the command array (the ros2_control controller's `joints` order: left, right).
+    pub left_joint: String,
+    /// Name of the right wheel's joint.
+    pub right_joint: String,
+    /// `sensor_msgs/msg/JointState` in: wheel speeds [rad/s] (and efforts [N·m] when
+    /// present). Each one is a control step: its header stamp is the sample time.
+    pub joint_states_topic: String,
+    /// `sensor_msgs/msg/Imu` in: yaw rate (angular_velocity.z) [rad/s].
+    pub imu_topic: String,
+    /// `nav_msgs/msg/Odometry` in, from localisation: pose in the `odom` frame and the
+    /// forward speed twist.linear.x [m/s] in `base_link`.
+    pub odom_topic: String,
+    /// `geometry_msgs/msg/TwistStamped` in: the reference twist (as a Nav2 local planner
+    /// sends it), integrated into a unicycle reference from the robot's pose.
+    pub cmd_vel_topic: String,
+    /// A reference twist older than this is taken as zero (the robot's reference stops), as
+    /// `diff_drive_controller`'s `cmd_vel_timeout` [s, robot clock].
+    pub cmd_vel_timeout_s: f64,
+    /// The command interface the base's ros2_control controller takes.
+    pub command_interface: CommandInterface,
+    /// `std_msgs/msg/Float64MultiArray` out: the command, `[left, right]`.
+    pub command_topic: String,
+    /// `std_msgs/msg/Float64MultiArray` out: the slip estimate `[î_l, î_r, v̂_lat]`
+    /// (slip ratios [1], lateral speed [m/s]).
+    pub slip_topic: String,
+    /// `nav_msgs/msg/Odometry` out: odometry from the slip-corrected wheel speeds
+    /// η̂ = (1 − î) ω.
+    pub corrected_odom_topic: String,
+    /// Frame of the odometry pose (REP-105).
+    pub odom_frame: String,
+    /// Frame of the robot body (REP-105).
+    pub base_frame: String,
+    /// Input stamps further apart than this do not make one sample: an Imu or Odometry
+    /// older than this against the JointState is left out (its bits cleared) [s].
+    pub max_input_skew_s: f64,
+}
+
+impl Default for Ros2Settings {
+    fn default() -> Self {
+        Ros2Settings {
+            enabled: false,
+            robot: "r1".into(),
+            key_format: KeyFormat::RmwZenoh,
+            domain_id: 0,
+            namespace: String::new(),
+            bridge_namespace: "/".into(),
+            left_joint: "left_wheel_joint".into(),
+            right_joint: "right_wheel_joint".into(),
+            joint_states_topic: "joint_states".into(),
+            imu_topic: "imu".into(),
+            odom_topic: "odom".into(),
+            cmd_vel_topic: "cmd_vel".into(),
+            cmd_vel_timeout_s: 0.5,
+            command_interface: CommandInterface::Effort,
+            command_topic: "wheel_effort_controller/commands".into(),
+            slip_topic: "wmr/slip".into(),
+            corrected_odom_topic: "wmr/odom".into(),
+            odom_frame: "odom".into(),
+            base_frame: "base_link".into(),
+            max_input_skew_s: 0.05,
+        }
+    }
+}
+
+impl Ros2Settings {
+    /// The fully qualified name of `topic` (ROS 2 name resolution against `namespace`).
+    pub fn resolve(&self, topic: &str) -> String {
+        if topic.starts_with('/') {
+            return topic.to_string();
+        }
+        let ns = self.namespace.trim_end_matches('/');
+        if ns.is_empty() {
+            format!("/{topic}")
+        } else if ns.starts_with('/') {
+            format!("{ns}/{topic}")
+        } else {
+            format!("/{ns}/{topic}")
+        }
+    }
+
+    /// Checks what serde cannot: names and ranges.
+    pub fn check(&self, robots: &[String]) -> Result<(), String> {
+        if !self.enabled {
+            return Ok(());
+        }
+        if !robots.contains(&self.robot) {
+            return Err(format!(
+                "ros2.robot {:?} is not one of service.robots {robots:?}",
+                self.robot
+            ));
+        }
+        if self.left_joint.is_empty() || self.left_joint == self.right_joint {
+            return Err("ros2.left_joint and ros2.right_joint must be two names".into());
+        }
+        for (key, v) in [
+            ("cmd_vel_timeout_s", self.cmd_vel_timeout_s),
+            ("max_input_skew_s", self.max_input_skew_s),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(format!("ros2.{key} = {v} must be > 0"));
+            }
+        }
+        for t in [
+            &self.joint_states_topic,
+            &self.imu_topic,
+            &self.odom_topic,
+            &self.cmd_vel_topic,
+            &self.command_topic,
+            &self.slip_topic,
+            &self.corrected_odom_topic,
+        ] {
+            let ok = !t.is_empty()
+                && t.chars()
+                    .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '/')
+                && !t.contains("//");
+            if !ok {
+                return Err(format!("ros2 topic {t:?} is not a valid ROS 2 name"));
+            }
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn relative_names_resolve_in_the_namespace_and_absolute_ones_do_not() {
+        let mut s = Ros2Settings::default();
+        assert_eq!(s.resolve("joint_states"), "/joint_states");
+        assert_eq!(s.resolve("/cmd_vel"), "/cmd_vel");
+        s.namespace = "/bot1".into();
+        assert_eq!(s.resolve("joint_states"), "/bot1/joint_states");
+        assert_eq!(s.resolve("/cmd_vel"), "/cmd_vel");
+        s.namespace = "bot2/".into();
+        assert_eq!(s.resolve("imu"), "/bot2/imu");
+    }
+
+    #[test]
+    fn a_profile_for_an_unserved_robot_or_with_one_joint_twice_is_refused() {
+        let mut s = Ros2Settings {
+            enabled: true,
+            ..Default::default()
+        };
+        assert!(s.check(&["r1".into()]).is_ok());
+        assert!(s.check(&["r2".into()]).is_err());
+        s.right_joint = s.left_joint.clone();
+        assert!(s.check(&["r1".into()]).is_err());
+        s = Ros2Settings {
+            enabled: true,
+            cmd_vel_topic: "cmd vel".into(),
+            ..Default::default()
+        };
+        assert!(s.check(&["r1".into()]).is_err());
+    }
+}

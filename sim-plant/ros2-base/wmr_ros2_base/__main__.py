@@ -1,0 +1,7 @@
+"""`python -m wmr_ros2_base`: see `cli.py`."""
+
+import sys
+
+from .cli import main
+
+sys.exit(main())
