@@ -24,8 +24,8 @@ picture of each panel that the path, errors, torques and slip are drawn in it an
 floor is y-up.
 
 Never skipped: without the binaries it fails and says how to build them. Environment:
-WMR_LIVE_SCENARIO (another scenario file), WMR_UPDATE_DOCS_IMG=1 (copy the screenshot and a
-figure to docs/img/).
+WMR_LIVE_SCENARIO (another scenario file). (The README's screenshot and figures come from the
+demo's recording: `tests/test_demo.py`.)
 """
 
 from __future__ import annotations
@@ -33,7 +33,6 @@ from __future__ import annotations
 import json
 import math
 import os
-import shutil
 import signal
 import socket
 import subprocess
@@ -520,16 +519,14 @@ def test_screenshot_of_the_viewer_shows_the_data(live_run):
     assert stats["shape"][1] <= 1600 and cap.viewer.stat().st_size < 300_000, (stats, cap.viewer.stat())
     made = figures.make_figures([series.load(live_run["rrd"], "fwnn-smo (live)")], tmp / "fig")
     assert any(p.name == "path.png" for p in made)
-    if os.environ.get("WMR_UPDATE_DOCS_IMG") == "1":
-        shutil.copy(cap.viewer, REPO / "docs" / "img" / "dashboard.png")
-        shutil.copy(tmp / "fig" / "path.png", REPO / "docs" / "img" / "figure-path.png")
 
 
 def test_figures_from_the_plant_trace_and_the_eval_csv(live_run, tmp_path, capsys):
     """`figures` on `wmr-eval --csv` draws every figure; on a plant trace (no reference) what
     the trace has, and it says that the errors need wmr-eval's CSV or a recording."""
     made = figures.make_figures([series.load(live_run["eval_csv"], "fwnn-smo")], tmp_path / "eval")
-    assert {p.name for p in made} == {"path.png", "errors.png", "speeds.png", "slip.png", "torques.png"}
+    assert {p.name for p in made} == {"path.png", "errors.png", "speeds.png", "slip.png", "torques.png",
+                                      "summary.md"}
     trace = series.load(live_run["trace"])
     assert trace.note and "wmr-eval" in trace.note
     assert not trace.has("x_e") and trace.has("tau_l") and trace.has("i_l") and trace.has("v")

@@ -96,6 +96,7 @@ def test_figures_from_rrd_and_csv(rrd, tmp_path):
     runs = [series.load(rrd, "fwnn-smo"), series.load(csv_path)]
     assert runs[1].label == "asmc" and len(runs[1].data["x_e"]) == STEPS
     made = figures.make_figures(runs, tmp_path / "fig")
-    assert {p.name for p in made} == {"path.png", "errors.png", "speeds.png", "slip.png", "torques.png"}
+    assert {p.name for p in made} == {"path.png", "errors.png", "speeds.png", "slip.png", "torques.png",
+                                      "summary.md"}
     for p in made:
-        assert p.stat().st_size > 10_000
+        assert p.stat().st_size > (10_000 if p.suffix == ".png" else 100)

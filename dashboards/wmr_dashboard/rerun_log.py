@@ -1,6 +1,8 @@
 """Decoded message batches -> Rerun entities on the `sim_time` timeline.
 
-Entity layout, per robot `<r>` (all times are the plant's sample time `t_ns`):
+Entity layout, per robot `<r>` (all times are the plant's sample time `t_ns`); a named run
+(`RobotLogger(run=NAME)`: the demo's controllers, one after another on one robot, each run's
+clock starting at 0) has the same layout under `/<r>/<NAME>/`, so no series holds two runs:
 
 | entity                                  | archetype      | from                          |
 |-----------------------------------------|----------------|-------------------------------|
@@ -10,13 +12,15 @@ Entity layout, per robot `<r>` (all times are the plant's sample time `t_ns`):
 | `/<r>/errors/{x_e,y_e,theta_e}`         | Scalars        | truth vs reference, per sample|
 | `/<r>/torque/{tau_l,tau_r}`             | Scalars        | TorqueCommand of kind Answer (one per step) |
 | `/<r>/torque/{stop_watchdog,stop_shutdown,refused}` | Scalars, points | TorqueCommand of kind WatchdogStop / ShutdownStop / Refused (zero torque) |
-| `/<r>/slip/{i_l,i_r}` true, `{i_hat_l,i_hat_r}` estimated | Scalars | PlantTruth, SlipEstimate |
+| `/<r>/slip/{i_l,i_r}` true, `{i_hat_l,i_hat_r}` estimated | Scalars | PlantTruth, SlipEstimate (longitudinal slip ratio [1]) |
+| `/<r>/lateral/{v_lat,v_lat_hat}`        | Scalars        | PlantTruth, SlipEstimate (lateral side-slip speed [m/s]) |
+| `/<r>/friction/{mu_l,mu_r}`, `/<r>/floor/map/friction` | Scalars, Points2D | PlantTruth (μ under each wheel; the path shaded by μ, when the plant models it) |
 | `/<r>/speed/{v,v_r}`, `/<r>/turn/{w,w_r}`| Scalars       | truth, reference              |
 | `/<r>/fwnn/{u_hat_l,u_hat_r}`           | Scalars        | ControllerStatus              |
 | `/<r>/status/{x_e,y_e,theta_e,s_l,s_r}` | Scalars        | ControllerStatus (controller's view) |
-| `/<r>/loop/round_trip_ms`               | Scalars        | sensor -> torque, as seen here |
-| `/<r>/loop/compute_us`                  | Scalars        | ControllerStatus.compute_ns   |
-| `/<r>/events`                           | TextLog        | mode changes, stops, refusals, repeated samples, liveliness, rejected payloads, lost samples |
+| `/<r>/loop/round_trip_us`               | Scalars        | sensor -> torque, as seen here [µs] |
+| `/<r>/loop/compute_us`                  | Scalars        | ControllerStatus.compute_ns [µs] |
+| `/<r>/events`                           | TextLog        | mode changes, stops (watchdog vs commanded), refusals, traction-limited wheels, repeated samples, liveliness, rejected payloads, lost samples |
 
 Scalar series are sent column-wise (`send_columns`), one call per series per batch.
 
@@ -33,7 +37,13 @@ that repeat and is not plotted again; the controller counts these in the status'
 `sensor_duplicate`, which the dashboard reports. The stop kinds (zero torque) are markers in
 the torque panel, each with an event: `torque/stop_watchdog` (the sensor watchdog fired; the
 `t_ns` is the last accepted sample's), `torque/stop_shutdown` (the controller stopped) and
-`torque/refused` (the controller refused that sample). References come from the planner,
+`torque/refused` (the controller refused that sample). A `WatchdogStop` followed by more
+`Answer`s of the same run was the controller's wall-clock watchdog firing while the plant was
+merely slow (a lockstep simulator is not a dead base): its event says so, and the stop stays on
+its own marker series, never confused with the commanded `ShutdownStop`. The slip estimate's
+`TRACTION_LEFT`/`TRACTION_RIGHT` flags (traction control backing a wheel's torque off) give an
+event when an episode starts and one when the flag has stayed off for 0.1 s (with the steps
+limited), not one per flicker. References come from the planner,
 on the plant's grid (`seq` = step) and a horizon ahead of the robot's clock; one it sends
 again (its window, re-sent when a controller subscribes again) is logged once.
 """
@@ -59,13 +69,17 @@ SERIES_STYLE = {
     "errors/theta_e": ("θ_e [rad]", (44, 160, 44)),
     "torque/tau_l": ("τ_l [N·m]", (31, 119, 180)),
     "torque/tau_r": ("τ_r [N·m]", (255, 127, 14)),
-    "torque/stop_watchdog": ("watchdog stop (τ = 0)", (214, 39, 40)),
-    "torque/stop_shutdown": ("shutdown stop (τ = 0)", (140, 20, 20)),
+    "torque/stop_watchdog": ("watchdog stop, wall clock (τ = 0)", (214, 39, 40)),
+    "torque/stop_shutdown": ("commanded shutdown stop (τ = 0)", (140, 20, 20)),
     "torque/refused": ("sample refused (τ = 0)", (148, 103, 189)),
-    "slip/i_l": ("i_l true", (20, 60, 140)),
-    "slip/i_r": ("i_r true", (200, 80, 0)),
-    "slip/i_hat_l": ("î_l estimated", (120, 180, 240)),
-    "slip/i_hat_r": ("î_r estimated", (255, 190, 120)),
+    "slip/i_l": ("i_l true [1]", (20, 60, 140)),
+    "slip/i_r": ("i_r true [1]", (200, 80, 0)),
+    "slip/i_hat_l": ("î_l estimated [1]", (120, 180, 240)),
+    "slip/i_hat_r": ("î_r estimated [1]", (255, 190, 120)),
+    "lateral/v_lat": ("v_lat true [m/s]", (20, 60, 140)),
+    "lateral/v_lat_hat": ("v̂_lat estimated [m/s]", (120, 180, 240)),
+    "friction/mu_l": ("μ_l [1]", (31, 119, 180)),
+    "friction/mu_r": ("μ_r [1]", (255, 127, 14)),
     "speed/v": ("v [m/s]", (31, 119, 180)),
     "speed/v_r": ("v_r [m/s]", (150, 150, 150)),
     "turn/w": ("w [rad/s]", (31, 119, 180)),
@@ -77,13 +91,20 @@ SERIES_STYLE = {
     "status/theta_e": ("θ_e (controller) [rad]", (44, 160, 44)),
     "status/s_l": ("s_l [rad/s]", (148, 103, 189)),
     "status/s_r": ("s_r [rad/s]", (140, 86, 75)),
-    "loop/round_trip_ms": ("sensor→torque round trip [ms]", (214, 39, 40)),
+    "loop/round_trip_us": ("sensor→torque round trip [µs]", (214, 39, 40)),
     "loop/compute_us": ("controller step [µs]", (148, 103, 189)),
 }
 REFERENCE_COLOR = (150, 150, 150)
 ACTUAL_COLOR = (31, 119, 180)
 MEASURED_COLOR = (44, 160, 44)
 ROBOT_COLOR = (214, 39, 40)
+# The floor under the path, by friction coefficient μ: ice (μ ≤ MU_LOW) to dry (μ ≥ MU_HIGH).
+MU_LOW, MU_HIGH = 0.1, 0.8
+ICE_COLOR, DRY_COLOR = (60, 160, 255), (85, 85, 85)
+# Slip-estimate flag bits (protocol `slip_flags`): traction control limits a wheel.
+TRACTION_BITS = {"left": 1 << 3, "right": 1 << 4}
+TRACTION_RELEASE_NS = 100_000_000  # flag off this long [ns]: the episode is over
+NO_OBSERVER_BIT = 1 << 2  # the active controller has no slip observer; î is zero
 # Sensor samples seen without any plant truth before the measured pose stands in for it.
 NO_TRUTH_AFTER = 200
 # The marker series of each stop kind of TorqueCommand, and its event text.
@@ -134,8 +155,13 @@ class Trail:
 class RobotLogger:
     """Logs one robot's batches to a recording stream, keeping what spans batches."""
 
-    def __init__(self, rec: rr.RecordingStream, robot: str) -> None:
-        self.rec, self.robot = rec, robot
+    def __init__(self, rec: rr.RecordingStream, robot: str, run: str | None = None) -> None:
+        self.rec, self.robot, self.run = rec, robot, run
+        self.root = f"/{robot}" if run is None else f"/{robot}/{run}"
+        self.friction_trail: list[tuple[float, float, float]] = []  # (x, y, μ), every 20th step
+        self._traction: dict[str, dict] = {}  # wheel -> the traction-limited episode going on
+        self._status_t_ns = -1  # t_ns of the newest status in the series
+        self._watchdog_seq: int | None = None  # seq of a watchdog stop not yet followed by an Answer
         self.reference_trail, self.actual_trail, self.measured_trail = Trail(), Trail(), Trail()
         self.has_truth = False
         self.styled: set[str] = set()
@@ -156,12 +182,12 @@ class RobotLogger:
         # Rerun draws 2D views y-down. A half turn (on a child of the view origin, whose own
         # transform the view would ignore) about x maps (x, y, z) to (x, -y, -z): the floor
         # shows +y up, as on a map, while hovering still reads the true coordinates.
-        rec.log(f"/{robot}/floor/map", rr.Transform3D(rotation=rr.RotationAxisAngle(axis=[1, 0, 0], degrees=180)),
+        rec.log(f"{self.root}/floor/map", rr.Transform3D(rotation=rr.RotationAxisAngle(axis=[1, 0, 0], degrees=180)),
                 static=True)
 
     # -- helpers ------------------------------------------------------------------------
     def _path(self, leaf: str) -> str:
-        return f"/{self.robot}/{leaf}"
+        return f"{self.root}/{leaf}"
 
     def style(self, leaf: str) -> None:
         """The legend name and colour of one series (static, once)."""
@@ -306,17 +332,40 @@ class RobotLogger:
         self.scalars("slip/i_r", t, [m.i_r for m in msgs])
         self.scalars("speed/v", t, [m.v for m in msgs])
         self.scalars("turn/w", t, [m.w for m in msgs])
+        self.scalars("lateral/v_lat", t, [m.v_lat for m in msgs])
+        self._friction(msgs)
         for m in msgs:
             if m.seq < self._paired_seq - PAIR_WINDOW:
                 self._restart()
             self._truth_wait[m.seq] = m
         self._match_truth()
 
+    def _friction(self, msgs) -> None:
+        """μ under each wheel, and the floor shaded by it along the path (plants that model it)."""
+        mu = [m for m in msgs if m.mu_l > 0 or m.mu_r > 0]
+        if not mu:
+            return
+        t = [m.t_ns for m in mu]
+        self.scalars("friction/mu_l", t, [m.mu_l for m in mu])
+        self.scalars("friction/mu_r", t, [m.mu_r for m in mu])
+        self.friction_trail += [(m.x, m.y, 0.5 * (m.mu_l + m.mu_r)) for m in mu if m.seq % 20 == 0]
+        if len(self.friction_trail) > 8000:
+            self.friction_trail = self.friction_trail[::2]
+        if not self.friction_trail:
+            return
+        pts = np.asarray(self.friction_trail, dtype=float)
+        f = np.clip((pts[:, 2] - MU_LOW) / (MU_HIGH - MU_LOW), 0.0, 1.0)[:, None]
+        colors = (np.asarray(ICE_COLOR) * (1 - f) + np.asarray(DRY_COLOR) * f).astype(np.uint8)
+        self.rec.set_time(TIMELINE, duration=np.timedelta64(int(t[-1]), "ns"))
+        self.rec.log(self._path("floor/map/friction"),
+                     rr.Points2D(pts[:, :2], colors=colors, radii=[-6.0], draw_order=-10.0))
+
     def _restart(self) -> None:
         """A new run (seq went back to the start): forget the old run's unpaired samples."""
         self._refs.clear()
         self._truth_wait.clear()
         self._paired_seq = -1
+        self._status_t_ns = -1
 
     def _match_truth(self) -> None:
         """Tracking errors for every truth sample whose reference (same seq) has arrived."""
@@ -347,7 +396,14 @@ class RobotLogger:
         answers = []
         for arrival, m in items:
             if not m.kind.is_answer:
+                if m.kind is CommandKind.WatchdogStop:
+                    self._watchdog_seq = m.seq
                 continue
+            if self._watchdog_seq is not None and m.seq > self._watchdog_seq:
+                self.event(m.t_ns, f"answers resumed at seq {m.seq} after the watchdog stop at seq "
+                           f"{self._watchdog_seq}: the controller's wall-clock watchdog fired while "
+                           "the plant was only slow (lockstep), not a commanded stop", "WARN")
+                self._watchdog_seq = None
             key = (m.seq, m.t_ns)
             if key == self._answer_key:  # the controller's repeat for a re-sent sample
                 continue
@@ -368,33 +424,62 @@ class RobotLogger:
             sent = self._sensor_arrival.pop(m.seq, None)
             if sent is not None:
                 rtt_t.append(m.t_ns)
-                rtt.append((arrival - sent) / 1e6)
+                rtt.append((arrival - sent) / 1e3)
             if m.mode != self.torque_mode:
                 level = "WARN" if m.mode is ControllerMode.SafeStop else "INFO"
                 was = "start" if self.torque_mode is None else self.torque_mode.name
                 self.event(m.t_ns, f"torque mode {was} → {m.mode.name} (seq {m.seq})", level)
                 self.torque_mode = m.mode
-        self.scalars("loop/round_trip_ms", rtt_t, rtt)
+        self.scalars("loop/round_trip_us", rtt_t, rtt)
 
     def _slip(self, items) -> None:
         if not items:
             return
         self.seqs.saw("slip", items)
         msgs = [m for _, m in items]
-        t = [m.t_ns for m in msgs]
-        self.scalars("slip/i_hat_l", t, [m.i_hat_l for m in msgs])
-        self.scalars("slip/i_hat_r", t, [m.i_hat_r for m in msgs])
+        # A controller without a slip observer sends î = 0 with NO_OBSERVER: no estimate to draw.
+        est = [m for m in msgs if not m.flags & NO_OBSERVER_BIT]
+        t = [m.t_ns for m in est]
+        self.scalars("slip/i_hat_l", t, [m.i_hat_l for m in est])
+        self.scalars("slip/i_hat_r", t, [m.i_hat_r for m in est])
+        self.scalars("lateral/v_lat_hat", t, [m.v_lat_hat for m in est])
+        for m in msgs:
+            for wheel, bit in TRACTION_BITS.items():
+                self._traction_episode(wheel, bool(m.flags & bit), m.seq, m.t_ns)
+
+    def _traction_episode(self, wheel: str, on: bool, seq: int, t_ns: int) -> None:
+        """One event when traction control starts limiting a wheel and one when it has let go
+        for TRACTION_RELEASE_NS (the flag flickers step to step while the slip sits at the peak)."""
+        ep = self._traction.get(wheel)
+        if on:
+            if ep is None:
+                self.event(t_ns, f"traction control limits the {wheel} wheel (seq {seq}): slip past the "
+                           "tyre's peak, torque backed off", "WARN")
+                ep = self._traction[wheel] = {"start": t_ns, "last": t_ns, "steps": 0}
+            ep["last"] = t_ns
+            ep["steps"] += 1
+        elif ep is not None and t_ns - ep["last"] >= TRACTION_RELEASE_NS:
+            self.event(t_ns, f"traction control released the {wheel} wheel: limited in {ep['steps']} "
+                       f"steps over {(ep['last'] - ep['start']) / 1e9:.2f} s", "INFO")
+            del self._traction[wheel]
 
     def _status(self, items) -> None:
         if not items:
             return
         msgs = [m for _, m in items]
-        t = [m.t_ns for m in msgs]
+        # The series take one status per plant time: a mode change and the safe-stop heartbeat
+        # repeat the last sample's t_ns (their news goes to the events below).
+        plotted = []
+        for m in msgs:
+            if m.t_ns > self._status_t_ns:
+                plotted.append(m)
+                self._status_t_ns = m.t_ns
+        t = [m.t_ns for m in plotted]
         for name in ("x_e", "y_e", "theta_e", "s_l", "s_r"):
-            self.scalars(f"status/{name}", t, [getattr(m, name) for m in msgs])
-        self.scalars("fwnn/u_hat_l", t, [m.u_hat_l for m in msgs])
-        self.scalars("fwnn/u_hat_r", t, [m.u_hat_r for m in msgs])
-        self.scalars("loop/compute_us", t, [m.compute_ns / 1e3 for m in msgs])
+            self.scalars(f"status/{name}", t, [getattr(m, name) for m in plotted])
+        self.scalars("fwnn/u_hat_l", t, [m.u_hat_l for m in plotted])
+        self.scalars("fwnn/u_hat_r", t, [m.u_hat_r for m in plotted])
+        self.scalars("loop/compute_us", t, [m.compute_ns / 1e3 for m in plotted])
         for m in msgs:
             dup = m.counters.sensor_duplicate
             if self.sensor_duplicate is not None and dup > self.sensor_duplicate:

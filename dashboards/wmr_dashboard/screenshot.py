@@ -7,7 +7,8 @@ drives it with rerun 0.41's viewer-control API (`rerun.experimental.ViewerClient
 recording, wait until the viewer reports nothing left loading, then capture the whole viewer
 until the picture has stopped changing (the panels finish drawing progressively, start-up
 notifications fade) and keep that one. Optionally also each view on its own (its content
-rectangle only), for checking what a panel shows.
+rectangle only), for checking what a panel shows; a view behind another tab of its container
+is not on screen and gets no picture.
 """
 
 from __future__ import annotations
@@ -153,7 +154,12 @@ def screenshot(rrd: Path, out: Path, size: str = "1600x900", max_size: int = 160
                 views_dir.mkdir(parents=True, exist_ok=True)
                 for origin, view_id in sorted(viewer.views().items()):
                     p = views_dir / (origin.strip("/").replace("/", "_") + ".png")
-                    p.write_bytes(viewer.view_png(view_id))
+                    try:
+                        p.write_bytes(viewer.view_png(view_id))
+                    except ConnectionError as e:
+                        if "not found" not in str(e).lower():
+                            raise
+                        continue  # a view behind another tab is not on screen: no picture
                     cap.views[origin] = p
         except Exception as e:
             raise RuntimeError(f"rerun screenshot of {rrd} failed: {e}\n{viewer.tail()}") from e

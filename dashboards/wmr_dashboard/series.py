@@ -2,7 +2,12 @@
 numpy series.
 
 Canonical names: `t` [s], `x`, `y`, `theta`, `x_r`, `y_r`, `theta_r`, `x_e`, `y_e`,
-`theta_e`, `v`, `w`, `v_r`, `w_r`, `i_l`, `i_r`, `i_hat_l`, `i_hat_r`, `tau_l`, `tau_r`.
+`theta_e`, `v`, `w`, `v_r`, `w_r`, `i_l`, `i_r`, `i_hat_l`, `i_hat_r`, `tau_l`, `tau_r`,
+`v_lat`, `v_lat_hat` [m/s], `mu_l`, `mu_r` (floor friction under each wheel [1]).
+
+A recording holds one run per entity subtree: `/<r>/…` (one run) or `/<r>/<NAME>/…` (the
+named runs of `wmr-dashboard --runs`, e.g. wmr-demo's controllers); `load_all` gives one `Run`
+per subtree, labelled NAME, in the order they were recorded.
 CSV headers may use a few aliases (below); tracking errors and speeds missing from a CSV are
 computed from the pose and the reference. An empty cell (e.g. `i_hat_l` of a controller
 without a slip observer) leaves that series out.
@@ -110,22 +115,58 @@ def load_csv(path: Path, label: str | None = None) -> Run:
     return run
 
 
-def load_rrd(path: Path, robot: str | None = None, label: str | None = None) -> Run:
-    """A dashboard recording: the series `rerun_log` writes, for one robot (the first found)."""
+# Recording entity (under a run's root) -> canonical name.
+RRD_SERIES = {
+    "errors/x_e": "x_e", "errors/y_e": "y_e", "errors/theta_e": "theta_e",
+    "speed/v": "v", "speed/v_r": "v_r", "turn/w": "w", "turn/w_r": "w_r",
+    "slip/i_l": "i_l", "slip/i_r": "i_r", "slip/i_hat_l": "i_hat_l", "slip/i_hat_r": "i_hat_r",
+    "lateral/v_lat": "v_lat", "lateral/v_lat_hat": "v_lat_hat",
+    "friction/mu_l": "mu_l", "friction/mu_r": "mu_r",
+    "torque/tau_l": "tau_l", "torque/tau_r": "tau_r",
+}
+
+
+def run_roots(rec: recording.Recording) -> list[str]:
+    """The entity roots of the runs in a recording (`/<r>` or `/<r>/<run>`), in recording order."""
+    roots: list[str] = []
+    leaves = [f"/{leaf}" for leaf in RRD_SERIES] + ["/floor/map/robot"]
+    for entity, _ in rec.columns:
+        for leaf in leaves:
+            if entity.endswith(leaf) and entity.count("/") > leaf.count("/"):
+                root = entity[: -len(leaf)]
+                if not root.split("/")[1].startswith("__") and root not in roots:
+                    roots.append(root)
+    return roots
+
+
+def load_all(path: str | Path) -> list[Run]:
+    """Every run of a file: one per run subtree of an .rrd, the one run of a CSV."""
+    path = Path(path)
+    if path.suffix != ".rrd":
+        return [load_csv(path)]
     rec = recording.read(path)
-    robots = sorted({e.split("/")[1] for e in rec.entities() if e.count("/") >= 2})
-    robots = [r for r in robots if not r.startswith("__")]
-    if not robots:
+    roots = run_roots(rec)
+    if not roots:
         raise ValueError(f"{path}: no robot entities")
-    r = robot or robots[0]
-    run = Run(label or path.stem)
-    mapping = {
-        "errors/x_e": "x_e", "errors/y_e": "y_e", "errors/theta_e": "theta_e",
-        "speed/v": "v", "speed/v_r": "v_r", "turn/w": "w", "turn/w_r": "w_r",
-        "slip/i_l": "i_l", "slip/i_r": "i_r", "slip/i_hat_l": "i_hat_l", "slip/i_hat_r": "i_hat_r",
-        "torque/tau_l": "tau_l", "torque/tau_r": "tau_r",
-    }
-    for entity, name in mapping.items():
+    return [_rrd_run(rec, root, path.stem if len(roots) == 1 and root.count("/") == 1
+                     else root.rsplit("/", 1)[1]) for root in roots]
+
+
+def load_rrd(path: Path, robot: str | None = None, label: str | None = None) -> Run:
+    """One run of a dashboard recording: `robot` (`r1`, or `r1/<run>`), else the first found."""
+    rec = recording.read(path)
+    roots = run_roots(rec)
+    if not roots:
+        raise ValueError(f"{path}: no robot entities")
+    root = f"/{robot}" if robot else roots[0]
+    return _rrd_run(rec, root, label or path.stem)
+
+
+def _rrd_run(rec: recording.Recording, root: str, label: str) -> Run:
+    """The series `rerun_log` wrote under `root`."""
+    r = root.lstrip("/")
+    run = Run(label)
+    for entity, name in RRD_SERIES.items():
         try:
             t, v = rec.scalars(f"/{r}/{entity}")
         except KeyError:
@@ -149,6 +190,6 @@ def load_rrd(path: Path, robot: str | None = None, label: str | None = None) -> 
 
 
 def load(path: str | Path, label: str | None = None) -> Run:
-    """A CSV or an .rrd, by extension."""
+    """A CSV or an .rrd (its first run), by extension."""
     path = Path(path)
     return load_rrd(path, label=label) if path.suffix == ".rrd" else load_csv(path, label)
