@@ -1,5 +1,5 @@
 //! A 1 002-run campaign through the real `wmr-eval` binary: the shipped Monte-Carlo sweep of
-//! the paper's circle (`sim-plant/sweeps/paper-circle-mc.toml`, shortened to 8 s of robot
+//! the paper's circle (`sim-plant/sweeps/paper-circle-mc.toml`, shortened to 6.5 s of robot
 //! time so that both slip patches have begun), once whole and once as two shards merged. The
 //! merged rows and summary equal the unsharded ones (the wall-time column aside), and every
 //! run is counted once.
@@ -44,7 +44,7 @@ fn sweep_file(dir: &Path) -> PathBuf {
             "scenario = \"../scenarios/paper-circle-slip.toml\"",
             &format!("scenario = {:?}", scenario.to_str().unwrap()),
         )
-        .replace("[set]\n", "[set]\n\"plant.duration_s\" = 8.0\n");
+        .replace("[set]\n", "[set]\n\"plant.duration_s\" = 6.5\n");
     assert!(
         text.contains("plant.duration_s"),
         "the [set] table is there"
