@@ -12,7 +12,9 @@
 //! - every payload decodes on both sides (the base counts its decode failures; the
 //!   controller's counters show every JointState as an accepted sample, none rejected);
 //! - the odometry the controller publishes, corrected with its slip estimates, ends nearer the
-//!   true pose than the base's own encoder-only odometry.
+//!   true pose than the base's own encoder-only odometry;
+//! - on rmw_zenoh, the controller's node and its publishers and subscriptions are in the ROS
+//!   graph (liveliness tokens `@ros2_lv/0/<zid>/…`, with the types' RIHS01 hashes).
 //!
 //! ```text
 //! cargo test --release -p wmr-tests --test ros2_base -- --nocapture
@@ -56,6 +58,28 @@ fn run(key_format: &str) -> Value {
         rec.wait_alive(&wmr_protocol::keys::controllers_alive("r1"), UP),
         "controller up"
     );
+    // rmw_zenoh's graph: the controller's node, publishers and subscriptions are there for
+    // `ros2 node list` / `ros2 topic info` (none for the bridge: it makes its own entities).
+    let graph = rec.alive_keys("@ros2_lv/0/**");
+    if key_format == "rmw_zenoh" {
+        assert_eq!(
+            graph.len(),
+            8,
+            "node + 3 publishers + 4 subscriptions: {graph:?}"
+        );
+        let has = |needle: &str| graph.iter().any(|k| k.contains(needle));
+        assert!(has("/NN/%/%/wmr_controller"), "{graph:?}");
+        assert!(
+            has("/MS/%/%/wmr_controller/%joint_states/sensor_msgs::msg::dds_::JointState_/RIHS01_a13ee3a330e346c9d87b5aa18d24e11690752bd33a0350f11c5882bc9179260e/"),
+            "{graph:?}"
+        );
+        assert!(
+            has("/MP/%/%/wmr_controller/%wheel_effort_controller%commands/std_msgs::msg::dds_::Float64MultiArray_/"),
+            "{graph:?}"
+        );
+    } else {
+        assert!(graph.is_empty(), "{graph:?}");
+    }
     let python = workspace_root().join(".venv/bin/python");
     assert!(
         python.exists(),

@@ -511,8 +511,12 @@ impl Service {
             let subs = crate::ros2::node::declare_inputs(session, ros2, robot.clone(), outputs)
                 .await
                 .map_err(ServeError::Zenoh)?;
+            let tokens = crate::ros2::node::declare_graph(session, ros2)
+                .await
+                .map_err(ServeError::Zenoh)?;
             tracing::info!(robot = id, format = ?ros2.key_format, domain = ros2.domain_id, "serving the ROS 2 profile");
             self._subscribers.extend(subs);
+            self._tokens.extend(tokens);
         }
 
         let r = robot.clone();

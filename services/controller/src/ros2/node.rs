@@ -15,8 +15,13 @@ use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 use wmr_model::measured;
 use wmr_protocol::{decode, encode_into, SensorSample, SlipEstimate, TorqueCommand};
-use wmr_ros2::keys::{bridge_topic_key, rmw_zenoh_key, RmwAttachment};
+use wmr_ros2::keys::{
+    bridge_topic_key, rmw_zenoh_key, EntityKind, LivelinessEntity, LivelinessTopic, RmwAttachment,
+    QOS_ALL_DEFAULT,
+};
 use wmr_ros2::msgs::{Float64MultiArray, Imu, JointState, Odometry, RosMessage, TwistStamped};
+use wmr_ros2::type_hash::type_hash;
+use zenoh::liveliness::LivelinessToken;
 use zenoh::pubsub::{Publisher, Subscriber};
 use zenoh::qos::{CongestionControl, Priority};
 use zenoh::{Session, Wait};
@@ -211,6 +216,95 @@ impl Rejections {
             );
         }
     }
+}
+
+/// The name of the node the controller appears as in the ROS graph.
+pub const NODE_NAME: &str = "wmr_controller";
+
+/// rmw_zenoh's graph: the liveliness tokens of the controller's node and of each of its
+/// publishers and subscriptions (`@ros2_lv/...`), so that `ros2 node list`, `ros2 topic
+/// list` and `ros2 topic info` on the robot see them; none for the bridge format (the bridge
+/// makes its own DDS entities).
+pub async fn declare_graph(
+    session: &Session,
+    s: &Ros2Settings,
+) -> Result<Vec<LivelinessToken>, String> {
+    if s.key_format != KeyFormat::RmwZenoh {
+        return Ok(vec![]);
+    }
+    let zid = session.zid().to_string();
+    let namespace = if s.namespace.trim_matches('/').is_empty() {
+        "/".to_string()
+    } else {
+        format!("/{}", s.namespace.trim_matches('/'))
+    };
+    let entity =
+        |id: u64, kind: EntityKind, topic: Option<(&str, &str)>| -> Result<String, String> {
+            let topic = match topic {
+                None => None,
+                Some((name, ty)) => Some(LivelinessTopic {
+                    name: s.resolve(name),
+                    ros_type: ty.to_string(),
+                    type_hash: type_hash(ty).ok_or_else(|| format!("no type hash for {ty}"))?,
+                    qos: QOS_ALL_DEFAULT.to_string(),
+                }),
+            };
+            LivelinessEntity {
+                domain_id: s.domain_id,
+                zid: zid.clone(),
+                node_id: 0,
+                entity_id: id,
+                kind,
+                enclave: "/".into(),
+                namespace: namespace.clone(),
+                node_name: NODE_NAME.into(),
+                topic,
+            }
+            .key()
+            .map_err(|e| e.to_string())
+        };
+    let multi = Float64MultiArray::TYPE_NAME;
+    let keys = [
+        entity(0, EntityKind::Node, None)?,
+        entity(1, EntityKind::Publisher, Some((&s.command_topic, multi)))?,
+        entity(2, EntityKind::Publisher, Some((&s.slip_topic, multi)))?,
+        entity(
+            3,
+            EntityKind::Publisher,
+            Some((&s.corrected_odom_topic, Odometry::TYPE_NAME)),
+        )?,
+        entity(
+            4,
+            EntityKind::Subscription,
+            Some((&s.joint_states_topic, JointState::TYPE_NAME)),
+        )?,
+        entity(
+            5,
+            EntityKind::Subscription,
+            Some((&s.imu_topic, Imu::TYPE_NAME)),
+        )?,
+        entity(
+            6,
+            EntityKind::Subscription,
+            Some((&s.odom_topic, Odometry::TYPE_NAME)),
+        )?,
+        entity(
+            7,
+            EntityKind::Subscription,
+            Some((&s.cmd_vel_topic, TwistStamped::TYPE_NAME)),
+        )?,
+    ];
+    let mut tokens = Vec::with_capacity(keys.len());
+    for k in keys {
+        tokens.push(
+            session
+                .liveliness()
+                .declare_token(k)
+                .await
+                .map_err(|e| e.to_string())?,
+        );
+    }
+    Ok(tokens)
 }
 
 /// Declares the subscribers of the profile `s` for `robot`, whose outputs are `outputs`.
