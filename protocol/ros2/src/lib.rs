@@ -5,8 +5,9 @@
 //! - [`cdr`]: XCDR1 little-endian writer and bounds-checked reader (4-byte encapsulation
 //!   header, alignment relative to the body, length limits).
 //! - [`msgs`]: `sensor_msgs/JointState`, `sensor_msgs/Imu`, `nav_msgs/Odometry`,
-//!   `geometry_msgs/TwistStamped`, `std_msgs/Float64MultiArray` and what they contain, each a
-//!   [`msgs::RosMessage`] with `to_cdr` / `from_cdr`.
+//!   `geometry_msgs/TwistStamped`, `std_msgs/Float64MultiArray`,
+//!   `diagnostic_msgs/DiagnosticArray` and what they contain, each a [`msgs::RosMessage`]
+//!   with `to_cdr` / `from_cdr`.
 //! - [`type_hash`]: RIHS01 type hashes computed per REP-2011 from the type descriptions.
 //! - [`keys`]: rmw_zenoh and zenoh-bridge-ros2dds key expressions, rmw_zenoh's sample
 //!   attachment and liveliness token.

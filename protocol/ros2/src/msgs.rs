@@ -582,6 +582,198 @@ impl RosMessage for Float64MultiArray {
     }
 }
 
+/// `diagnostic_msgs/msg/KeyValue`: one labelled value of a diagnostic status (counters,
+/// measurements, settings), both as text.
+#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct KeyValue {
+    /// What the value is (e.g. `cycles`, `faults`).
+    pub key: String,
+    /// The value as text (e.g. `123456`).
+    pub value: String,
+}
+
+impl KeyValue {
+    /// A key and its value.
+    pub fn new(key: impl Into<String>, value: impl Into<String>) -> Self {
+        Self {
+            key: key.into(),
+            value: value.into(),
+        }
+    }
+}
+
+impl RosMessage for KeyValue {
+    const TYPE_NAME: &'static str = "diagnostic_msgs/msg/KeyValue";
+    fn write_cdr(&self, w: &mut CdrWriter) {
+        w.write_string(&self.key);
+        w.write_string(&self.value);
+    }
+    fn read_cdr(r: &mut CdrReader<'_>) -> Result<Self, CdrError> {
+        Ok(Self {
+            key: r.read_string()?,
+            value: r.read_string()?,
+        })
+    }
+}
+
+/// `diagnostic_msgs/msg/DiagnosticStatus`: the state of one component: a level
+/// ([`OK`](Self::OK), [`WARN`](Self::WARN), [`ERROR`](Self::ERROR), [`STALE`](Self::STALE)),
+/// who reports (`name`, `hardware_id`), why (`message`) and labelled values.
+///
+/// ```
+/// use wmr_ros2::msgs::{DiagnosticArray, DiagnosticStatus, RosMessage, Time};
+/// let status = DiagnosticStatus::new(
+///     DiagnosticStatus::WARN,
+///     "wmr_controller: bot1",
+///     "degraded: imu stale",
+/// )
+/// .with_hardware_id("bot1")
+/// .with_value("cycles", 123_456)
+/// .with_value("faults", 2);
+/// let msg = DiagnosticArray::single(Time { sec: 1, nanosec: 0 }, status);
+/// assert_eq!(msg.status[0].values[0].value, "123456");
+/// assert_eq!(DiagnosticArray::from_cdr(&msg.to_cdr()).unwrap(), msg);
+/// ```
+#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct DiagnosticStatus {
+    /// Level of operation, one of the constants. A ROS `byte` is an octet (`uint8_t` in
+    /// C++); any value decodes (rosbags reads it as a signed `int8`, so values over 127
+    /// differ there).
+    pub level: u8,
+    /// What is reported on (e.g. `wmr_controller: bot1`).
+    pub name: String,
+    /// Description of the status (e.g. mode and reason).
+    pub message: String,
+    /// Unique id of the hardware, empty if none.
+    pub hardware_id: String,
+    /// Values that go with the status.
+    pub values: Vec<KeyValue>,
+}
+
+impl DiagnosticStatus {
+    /// Level: working as it should.
+    pub const OK: u8 = 0;
+    /// Level: working, with a problem worth a look.
+    pub const WARN: u8 = 1;
+    /// Level: not working.
+    pub const ERROR: u8 = 2;
+    /// Level: no recent information.
+    pub const STALE: u8 = 3;
+
+    /// A status with no hardware id and no values.
+    pub fn new(level: u8, name: impl Into<String>, message: impl Into<String>) -> Self {
+        Self {
+            level,
+            name: name.into(),
+            message: message.into(),
+            hardware_id: String::new(),
+            values: Vec::new(),
+        }
+    }
+
+    /// The same with `hardware_id` set.
+    pub fn with_hardware_id(mut self, hardware_id: impl Into<String>) -> Self {
+        self.hardware_id = hardware_id.into();
+        self
+    }
+
+    /// The same with one more value, written with [`std::fmt::Display`] (counters, floats,
+    /// text).
+    pub fn with_value(mut self, key: impl Into<String>, value: impl std::fmt::Display) -> Self {
+        self.values.push(KeyValue::new(key, value.to_string()));
+        self
+    }
+
+    /// The level's constant name (`"OK"`, `"WARN"`, `"ERROR"`, `"STALE"`), `None` for
+    /// another value.
+    pub fn level_name(&self) -> Option<&'static str> {
+        match self.level {
+            Self::OK => Some("OK"),
+            Self::WARN => Some("WARN"),
+            Self::ERROR => Some("ERROR"),
+            Self::STALE => Some("STALE"),
+            _ => None,
+        }
+    }
+}
+
+impl RosMessage for DiagnosticStatus {
+    const TYPE_NAME: &'static str = "diagnostic_msgs/msg/DiagnosticStatus";
+    fn write_cdr(&self, w: &mut CdrWriter) {
+        w.write_u8(self.level);
+        w.write_string(&self.name);
+        w.write_string(&self.message);
+        w.write_string(&self.hardware_id);
+        w.write_len(self.values.len());
+        for v in &self.values {
+            v.write_cdr(w);
+        }
+    }
+    fn read_cdr(r: &mut CdrReader<'_>) -> Result<Self, CdrError> {
+        let level = r.read_u8()?;
+        let name = r.read_string()?;
+        let message = r.read_string()?;
+        let hardware_id = r.read_string()?;
+        // A key/value takes at least 10 bytes (two string counts + NULs).
+        let n = r.read_len(10)?;
+        let mut values = Vec::with_capacity(n);
+        for _ in 0..n {
+            values.push(KeyValue::read_cdr(r)?);
+        }
+        Ok(Self {
+            level,
+            name,
+            message,
+            hardware_id,
+            values,
+        })
+    }
+}
+
+/// `diagnostic_msgs/msg/DiagnosticArray`: the statuses of some components at one time (what
+/// goes on `/diagnostics`; `header.frame_id` is usually empty).
+#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct DiagnosticArray {
+    /// Time of the report.
+    pub header: Header,
+    /// One status per component reported on.
+    pub status: Vec<DiagnosticStatus>,
+}
+
+impl DiagnosticArray {
+    /// One status stamped `stamp`, empty frame id.
+    pub fn single(stamp: Time, status: DiagnosticStatus) -> Self {
+        Self {
+            header: Header {
+                stamp,
+                frame_id: String::new(),
+            },
+            status: vec![status],
+        }
+    }
+}
+
+impl RosMessage for DiagnosticArray {
+    const TYPE_NAME: &'static str = "diagnostic_msgs/msg/DiagnosticArray";
+    fn write_cdr(&self, w: &mut CdrWriter) {
+        self.header.write_cdr(w);
+        w.write_len(self.status.len());
+        for s in &self.status {
+            s.write_cdr(w);
+        }
+    }
+    fn read_cdr(r: &mut CdrReader<'_>) -> Result<Self, CdrError> {
+        let header = Header::read_cdr(r)?;
+        // A status takes at least 20 bytes (level, three string counts + NULs, values count).
+        let n = r.read_len(20)?;
+        let mut status = Vec::with_capacity(n);
+        for _ in 0..n {
+            status.push(DiagnosticStatus::read_cdr(r)?);
+        }
+        Ok(Self { header, status })
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -632,5 +824,21 @@ mod tests {
         assert_eq!(b.len(), 20 + 48);
         assert_eq!(b[19], 0);
         assert_eq!(TwistStamped::from_cdr(&b).unwrap(), m);
+    }
+
+    #[test]
+    fn diagnostic_status_layout() {
+        let m = DiagnosticStatus::new(DiagnosticStatus::ERROR, "ab", "").with_value("k", 7);
+        assert_eq!(m.level_name(), Some("ERROR"));
+        let b = m.to_cdr();
+        // level @4, pad to body 4 (byte 8): "ab" 4+3 @8..15, pad → "" 4+1 @16..21, pad →
+        // "" @24..29, pad → count @32..36, "k" @36..42, pad → "7" @44..50.
+        assert_eq!(b[4], 2);
+        assert_eq!(&b[5..8], &[0; 3]);
+        assert_eq!(&b[8..15], b"\x03\0\0\0ab\0");
+        assert_eq!(&b[32..36], &1u32.to_le_bytes());
+        assert_eq!(b.len(), 50);
+        assert_eq!(DiagnosticStatus::from_cdr(&b).unwrap(), m);
+        assert_eq!(DiagnosticStatus { level: 9, ..m }.level_name(), None);
     }
 }

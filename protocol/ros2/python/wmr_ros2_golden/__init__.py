@@ -12,8 +12,9 @@ CDR serialisation and of REP-2011 type hashes that shares no code with the Rust 
   test can check that rosbags reads Rust's bytes as the same message.
 
 Values are chosen so that every rule of the encoding is exercised: strings of odd and even
-length (and the empty string) before 8-byte-aligned doubles, empty and non-empty sequences
-of doubles, strings and structs, fixed-size covariance arrays, negative and large integers.
+length (and the empty string) before 8-byte-aligned doubles and after a 1-byte `byte`,
+empty and non-empty sequences of doubles, strings and structs (structs holding sequences of
+structs too), fixed-size covariance arrays, negative and large integers, non-ASCII UTF-8.
 Every float is exactly representable in JSON (Python writes the shortest repr, which
 round-trips).
 """
@@ -21,7 +22,7 @@ round-trips).
 from __future__ import annotations
 
 import json
-from dataclasses import fields, is_dataclass
+from dataclasses import is_dataclass
 from pathlib import Path
 from typing import Any
 
@@ -52,6 +53,9 @@ TYPES = (
     "sensor_msgs/msg/Imu",
     "sensor_msgs/msg/JointState",
     "nav_msgs/msg/Odometry",
+    "diagnostic_msgs/msg/KeyValue",
+    "diagnostic_msgs/msg/DiagnosticStatus",
+    "diagnostic_msgs/msg/DiagnosticArray",
     "action_msgs/msg/GoalStatusArray",
 )
 """Every type whose hash is recorded (GoalStatusArray: its hash is also a public constant)."""
@@ -143,6 +147,43 @@ VALUES: dict[str, tuple[str, dict[str, Any]]] = {
         "std_msgs/msg/Float64MultiArray",
         {"layout": {"dim": [], "data_offset": 0}, "data": []},
     ),
+    # One status per level (OK, WARN, ERROR, STALE; `byte` levels, which rosbags packs as
+    # signed int8, so only 0..127 round-trip through it), odd/even/empty/non-ASCII strings
+    # right after the 1-byte level and around the value lists, empty and non-empty lists.
+    "diagnostic_array": (
+        "diagnostic_msgs/msg/DiagnosticArray",
+        {
+            "header": {"stamp": {"sec": 1718000123, "nanosec": 5}, "frame_id": ""},
+            "status": [
+                {
+                    "level": 0,
+                    "name": "wmr_controller: bot1",
+                    "message": "drive: operator command",
+                    "hardware_id": "bot1",
+                    "values": [
+                        {"key": "cycles", "value": "123456"},
+                        {"key": "faults", "value": "0"},
+                        {"key": "k", "value": ""},
+                    ],
+                },
+                {
+                    "level": 1,
+                    "name": "wmr_controller: rover",
+                    "message": "degraded: imu stale",
+                    "hardware_id": "",
+                    "values": [],
+                },
+                {
+                    "level": 2,
+                    "name": "motor_left",
+                    "message": "overcurrent",
+                    "hardware_id": "drv8874#1",
+                    "values": [{"key": "temperature \u00b0C", "value": "81.5"}],
+                },
+                {"level": 3, "name": "imu", "message": "", "hardware_id": "", "values": []},
+            ],
+        },
+    ),
 }
 """Golden messages: name -> (ROS type, value as plain JSON data)."""
 
@@ -176,16 +217,19 @@ def _build_field(ts, desc, value: Any) -> Any:
     return [_build(ts, elem[1], v) for v in value]
 
 
-def to_plain(msg: Any) -> Any:
-    """Turns a rosbags message object into plain JSON data (the inverse of `_build`)."""
+def to_plain(msg: Any, ts=None) -> Any:
+    """Turns a rosbags message object into plain JSON data (the inverse of `_build`).
+
+    Only the message's fields (rosbags' dataclasses also carry the constants, e.g.
+    DiagnosticStatus.OK, and `__msgtype__`)."""
     if is_dataclass(msg):
-        return {
-            f.name: to_plain(getattr(msg, f.name)) for f in fields(msg) if not f.name.startswith("__")
-        }
+        ts = ts if ts is not None else typestore()
+        names = [name for name, _ in ts.fielddefs[msg.__msgtype__][1]]
+        return {name: to_plain(getattr(msg, name), ts) for name in names}
     if isinstance(msg, np.ndarray):
-        return [to_plain(v) for v in msg.tolist()]
+        return [to_plain(v, ts) for v in msg.tolist()]
     if isinstance(msg, (list, tuple)):
-        return [to_plain(v) for v in msg]
+        return [to_plain(v, ts) for v in msg]
     if isinstance(msg, (np.floating,)):
         return float(msg)
     if isinstance(msg, (np.integer,)):
@@ -202,7 +246,8 @@ def encode(name: str) -> bytes:
 
 def decode(typename: str, payload: bytes) -> Any:
     """rosbags' reading of a CDR payload of `typename`, as plain JSON data."""
-    return to_plain(typestore().deserialize_cdr(payload, typename))
+    ts = typestore()
+    return to_plain(ts.deserialize_cdr(payload, typename), ts)
 
 
 def type_hashes() -> dict[str, dict[str, str]]:

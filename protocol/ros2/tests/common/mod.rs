@@ -5,7 +5,9 @@
 use std::path::PathBuf;
 
 use serde_json::Value;
-use wmr_ros2::msgs::{Float64MultiArray, Imu, JointState, Odometry, RosMessage, TwistStamped};
+use wmr_ros2::msgs::{
+    DiagnosticArray, Float64MultiArray, Imu, JointState, Odometry, RosMessage, TwistStamped,
+};
 use wmr_ros2::CdrError;
 
 /// `protocol/ros2/golden/`.
@@ -54,6 +56,7 @@ macro_rules! dispatch {
             "sensor_msgs/msg/JointState" => $f::<JointState>($arg),
             "nav_msgs/msg/Odometry" => $f::<Odometry>($arg),
             "std_msgs/msg/Float64MultiArray" => $f::<Float64MultiArray>($arg),
+            "diagnostic_msgs/msg/DiagnosticArray" => $f::<DiagnosticArray>($arg),
             other => panic!("no Rust message for golden type {other}"),
         }
     };
@@ -76,4 +79,5 @@ pub const TYPES: &[&str] = &[
     "sensor_msgs/msg/JointState",
     "nav_msgs/msg/Odometry",
     "std_msgs/msg/Float64MultiArray",
+    "diagnostic_msgs/msg/DiagnosticArray",
 ];
