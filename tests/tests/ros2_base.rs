@@ -9,6 +9,7 @@
 //! the key). Both on the paper's circle with its slip schedule:
 //!
 //! - the run tracks: max position error ≤ 1e-2 m (the bound; measured ~4e-5 m);
+//! - the status arrives as `diagnostic_msgs/DiagnosticArray`, level OK while tracking;
 //! - every payload decodes on both sides (the base counts its decode failures; the
 //!   controller's counters show every JointState as an accepted sample, none rejected);
 //! - the odometry the controller publishes, corrected with its slip estimates, ends nearer the
@@ -135,6 +136,14 @@ fn check(key_format: &str) {
         "{key_format}: a command per step"
     );
     assert!(num(&s, "slip") > 0.0 && num(&s, "corrected_odom") > 0.0);
+    // The status as diagnostics, at the status rate (every 20 samples): OK (tracking) once
+    // the loop runs.
+    let ok = s["diagnostic_levels"]["0"].as_f64().unwrap_or(0.0);
+    assert!(
+        ok >= steps / 20.0 * 0.9,
+        "{key_format}: diagnostics levels {}",
+        s["diagnostic_levels"]
+    );
     let err = num(&s, "max_position_error_m");
     assert!(
         err <= 1e-2,

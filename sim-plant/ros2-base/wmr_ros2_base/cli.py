@@ -9,7 +9,8 @@ Per period k (t = k·dt on the robot's clock, every header stamped t): `cmd_vel`
 (`sensor_msgs/JointState`: encoder speeds, last applied efforts); then it waits for the
 `std_msgs/Float64MultiArray` on `wheel_effort_controller/commands` ([τ_l, τ_r] N·m), sending
 the period's messages again every `--retry-ms` while none comes, applies it and steps. It
-also decodes every slip estimate and corrected odometry the controller publishes. Prints a
+also decodes every slip estimate, corrected odometry and diagnostics (status) message the
+controller publishes. Prints a
 summary (JSON with --json as the last line). Exit 0 on a completed run, 1 when the controller
 stays silent or a payload does not decode, 2 on bad arguments.
 """
@@ -40,6 +41,7 @@ TOPICS = {
 COMMAND = ("wheel_effort_controller/commands", "std_msgs/msg/Float64MultiArray")
 SLIP = ("wmr/slip", "std_msgs/msg/Float64MultiArray")
 CORRECTED_ODOM = ("wmr/odom", "nav_msgs/msg/Odometry")
+DIAGNOSTICS = ("diagnostics", "diagnostic_msgs/msg/DiagnosticArray")
 
 
 def load(path: Path) -> dict:
@@ -102,9 +104,10 @@ def main(argv: list[str] | None = None) -> int:
             pub.put(payload)
 
     commands: queue.Queue = queue.Queue()
-    counts = {"commands": 0, "slip": 0, "corrected_odom": 0, "decode_errors": 0,
-              "unsolicited": 0}
+    counts = {"commands": 0, "slip": 0, "corrected_odom": 0, "diagnostics": 0,
+              "decode_errors": 0, "unsolicited": 0}
     last_odom = [None]
+    levels: dict[int, int] = {}
 
     def on(kind: str, ty: str):
         def cb(sample: zenoh.Sample) -> None:
@@ -119,12 +122,16 @@ def main(argv: list[str] | None = None) -> int:
                 commands.put([float(v) for v in msg.data])
             elif kind == "corrected_odom":
                 last_odom[0] = msg
+            elif kind == "diagnostics":
+                for st in msg.status:
+                    levels[int(st.level)] = levels.get(int(st.level), 0) + 1
         return cb
 
     subs = [session.declare_subscriber(key(*COMMAND), on("commands", COMMAND[1])),
             session.declare_subscriber(key(*SLIP), on("slip", SLIP[1])),
             session.declare_subscriber(key(*CORRECTED_ODOM), on("corrected_odom",
-                                                                 CORRECTED_ODOM[1]))]
+                                                                 CORRECTED_ODOM[1])),
+            session.declare_subscriber(key(*DIAGNOSTICS), on("diagnostics", DIAGNOSTICS[1]))]
 
     steps = int(round(duration / dt))
     tau = (0.0, 0.0)
@@ -194,7 +201,8 @@ def main(argv: list[str] | None = None) -> int:
         "max_position_error_m": max_err, "max_position_error_eval_m": max_err_eval,
         "max_abs_torque": max_tau, "final_pose": [robot.x, robot.y, robot.theta],
         "encoder_odometry_error_m": math.hypot(raw[0] - robot.x, raw[1] - robot.y),
-        "corrected_odometry_error_m": corrected_err, **counts,
+        "corrected_odometry_error_m": corrected_err,
+        "diagnostic_levels": {str(k): v for k, v in sorted(levels.items())}, **counts,
     }
     for s in subs:
         s.undeclare()

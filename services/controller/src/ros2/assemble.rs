@@ -8,15 +8,18 @@
 //!   reference on the robot's clock, starting from the robot's pose at the first sample; a
 //!   twist older than the timeout counts as zero (the reference stops, the robot holds it).
 //! - [`SlipOdometry`]: odometry from the slip-corrected ground wheel speeds η̂ = (1 − î) ω.
-//! - [`command`], [`slip`]: the controller's outputs as `std_msgs/Float64MultiArray`.
+//! - [`command`], [`slip`]: the controller's outputs as `std_msgs/Float64MultiArray`;
+//!   [`diagnostics`]: its status as `diagnostic_msgs/DiagnosticArray`.
 
 use std::f64::consts::PI;
 
 use wmr_model::measured;
-use wmr_protocol::{ReferenceSample, SensorSample, SlipEstimate, TorqueCommand};
+use wmr_protocol::{
+    ControllerMode, ControllerStatus, ReferenceSample, SensorSample, SlipEstimate, TorqueCommand,
+};
 use wmr_ros2::msgs::{
-    Float64MultiArray, Header, Imu, JointState, Odometry, Point, Pose, PoseWithCovariance,
-    Quaternion, Time, Twist, TwistWithCovariance, Vector3,
+    DiagnosticArray, DiagnosticStatus, Float64MultiArray, Header, Imu, JointState, Odometry, Point,
+    Pose, PoseWithCovariance, Quaternion, Time, Twist, TwistWithCovariance, Vector3,
 };
 
 /// Why a ROS 2 input made no sample.
@@ -308,6 +311,41 @@ pub fn slip(s: &SlipEstimate) -> Float64MultiArray {
         data: vec![s.i_hat_l, s.i_hat_r, s.v_lat_hat],
         ..Default::default()
     }
+}
+
+/// The controller's status of `robot` as a one-status `DiagnosticArray`: OK while tracking,
+/// WARN while waiting for its first sample or reference, ERROR in a safe stop; the message
+/// says the mode and its reason, the values give the tracking errors [m, rad], the watchdog
+/// trips and every message counter.
+pub fn diagnostics(robot: &str, st: &ControllerStatus) -> DiagnosticArray {
+    let level = match st.mode {
+        ControllerMode::Tracking => DiagnosticStatus::OK,
+        ControllerMode::Waiting => DiagnosticStatus::WARN,
+        ControllerMode::SafeStop => DiagnosticStatus::ERROR,
+    };
+    let c = &st.counters;
+    let status = DiagnosticStatus::new(
+        level,
+        format!("wmr_controller: {robot}"),
+        format!("{:?}: {:?}", st.mode, st.reason),
+    )
+    .with_hardware_id(robot)
+    .with_value("x_e_m", st.x_e)
+    .with_value("y_e_m", st.y_e)
+    .with_value("theta_e_rad", st.theta_e)
+    .with_value("watchdog_trips", st.watchdog_trips)
+    .with_value("sensor_accepted", c.sensor_accepted)
+    .with_value("sensor_duplicate", c.sensor_duplicate)
+    .with_value("reference_accepted", c.reference_accepted)
+    .with_value("stale_sequence", c.stale_sequence)
+    .with_value(
+        "rejected_malformed",
+        c.truncated + c.oversize + c.bad_magic + c.bad_version + c.malformed + c.reserved_bits,
+    )
+    .with_value("rejected_wrong_kind", c.wrong_kind)
+    .with_value("rejected_non_finite", c.non_finite)
+    .with_value("rejected_out_of_range", c.out_of_range);
+    DiagnosticArray::single(header(st.t_ns, "").stamp, status)
 }
 
 /// The corrected odometry message: pose (x, y, θ) in `odom_frame`, twist (v̂, ŵ) in

@@ -14,12 +14,16 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 use wmr_model::measured;
-use wmr_protocol::{decode, encode_into, SensorSample, SlipEstimate, TorqueCommand};
+use wmr_protocol::{
+    decode, encode_into, ControllerStatus, SensorSample, SlipEstimate, TorqueCommand,
+};
 use wmr_ros2::keys::{
     bridge_topic_key, rmw_zenoh_key, EntityKind, LivelinessEntity, LivelinessTopic, RmwAttachment,
     QOS_ALL_DEFAULT,
 };
-use wmr_ros2::msgs::{Float64MultiArray, Imu, JointState, Odometry, RosMessage, TwistStamped};
+use wmr_ros2::msgs::{
+    DiagnosticArray, Float64MultiArray, Imu, JointState, Odometry, RosMessage, TwistStamped,
+};
 use wmr_ros2::type_hash::type_hash;
 use zenoh::liveliness::LivelinessToken;
 use zenoh::pubsub::{Publisher, Subscriber};
@@ -114,7 +118,9 @@ struct Stepped {
 
 /// The ROS 2 outputs of one robot.
 pub struct RosOutputs {
+    robot: String,
     command: RosPublisher,
+    diagnostics: RosPublisher,
     slip: RosPublisher,
     odom: RosPublisher,
     state: Mutex<(Option<Stepped>, SlipOdometry)>,
@@ -132,6 +138,15 @@ impl RosOutputs {
         b: f64,
     ) -> Result<Arc<Self>, String> {
         Ok(Arc::new(RosOutputs {
+            robot: s.robot.clone(),
+            diagnostics: RosPublisher::declare::<DiagnosticArray>(
+                session,
+                s,
+                &s.diagnostics_topic,
+                4,
+                false,
+            )
+            .await?,
             command: RosPublisher::declare::<Float64MultiArray>(
                 session,
                 s,
@@ -160,10 +175,15 @@ impl RosOutputs {
     }
 
     /// Publishes what the robot's loop produced: the command array (every command, stops
-    /// included: a stop is zeros), the slip estimate and the odometry corrected with it.
+    /// included: a stop is zeros), the status as diagnostics, the slip estimate and the
+    /// odometry corrected with it.
     pub fn publish(&self, out: &Outgoing<'_>) {
         if let Some(cmd) = out.torque.and_then(|b| decode::<TorqueCommand>(b).ok()) {
             self.command.put(assemble::command(&cmd).to_cdr());
+        }
+        if let Some(st) = out.status.and_then(|b| decode::<ControllerStatus>(b).ok()) {
+            self.diagnostics
+                .put(assemble::diagnostics(&self.robot, &st).to_cdr());
         }
         let Some(est) = out.slip.and_then(|b| decode::<SlipEstimate>(b).ok()) else {
             return;

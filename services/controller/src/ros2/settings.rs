@@ -73,6 +73,9 @@ pub struct Ros2Settings {
     /// `nav_msgs/msg/Odometry` out: odometry from the slip-corrected wheel speeds
     /// η̂ = (1 − î) ω.
     pub corrected_odom_topic: String,
+    /// `diagnostic_msgs/msg/DiagnosticArray` out: the controller's status (mode, reason,
+    /// tracking errors, counters) at the status rate (`service.status_every`).
+    pub diagnostics_topic: String,
     /// Frame of the odometry pose (REP-105).
     pub odom_frame: String,
     /// Frame of the robot body (REP-105).
@@ -102,6 +105,7 @@ impl Default for Ros2Settings {
             command_topic: "wheel_effort_controller/commands".into(),
             slip_topic: "wmr/slip".into(),
             corrected_odom_topic: "wmr/odom".into(),
+            diagnostics_topic: "diagnostics".into(),
             odom_frame: "odom".into(),
             base_frame: "base_link".into(),
             max_input_skew_s: 0.05,
@@ -155,6 +159,7 @@ impl Ros2Settings {
             &self.command_topic,
             &self.slip_topic,
             &self.corrected_odom_topic,
+            &self.diagnostics_topic,
         ] {
             let ok = !t.is_empty()
                 && t.chars()
