@@ -445,17 +445,7 @@ impl Service {
             id: id.to_string(),
             state: Mutex::new(lp),
             outputs: Outputs {
-                // Output mode `velocity`: the commands are wheel speeds, on `wheel_speed`.
-                torque: publisher(
-                    session,
-                    if config.controller.mode == wmr_control::OutputMode::Velocity {
-                        Stream::WheelSpeed
-                    } else {
-                        Stream::Torque
-                    },
-                    id,
-                )
-                .await?,
+                torque: publisher(session, Stream::Torque, id).await?,
                 slip: publisher(session, Stream::Slip, id).await?,
                 status: publisher(session, Stream::Status, id).await?,
                 me: me.clone(),
