@@ -231,6 +231,16 @@ pub fn torque_bits(csv: &Path) -> Vec<(u64, u64)> {
         .collect()
 }
 
+/// The machine's load averages (1, 5, 15 min), for printing beside a measurement.
+pub fn loadavg() -> String {
+    std::fs::read_to_string("/proc/loadavg")
+        .unwrap_or_default()
+        .split_whitespace()
+        .take(3)
+        .collect::<Vec<_>>()
+        .join(" ")
+}
+
 /// A number at a dotted path of a JSON value.
 pub fn num(v: &Value, path: &str) -> f64 {
     let mut cur = v;

@@ -40,15 +40,6 @@ fn robots() -> Vec<String> {
     (1..=N).map(|k| format!("r{k}")).collect()
 }
 
-fn loadavg() -> String {
-    std::fs::read_to_string("/proc/loadavg")
-        .unwrap_or_default()
-        .split_whitespace()
-        .take(3)
-        .collect::<Vec<_>>()
-        .join(" ")
-}
-
 /// One robot's real-time figures.
 #[derive(Debug, Clone)]
 struct Row {

@@ -65,15 +65,6 @@ fn robot_scenario(dir: &Path, k: usize) -> PathBuf {
     path
 }
 
-fn loadavg() -> String {
-    std::fs::read_to_string("/proc/loadavg")
-        .unwrap_or_default()
-        .split_whitespace()
-        .take(3)
-        .collect::<Vec<_>>()
-        .join(" ")
-}
-
 /// Runs a fleet of `n`; returns its aggregate steps/s.
 fn fleet(n: usize) -> f64 {
     let dir = scratch_dir(&format!("fleet-lockstep-{n}"));
