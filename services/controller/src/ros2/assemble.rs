@@ -401,12 +401,20 @@ mod tests {
     #[test]
     fn a_joint_state_joins_the_fresh_imu_and_odometry_by_joint_name() {
         let mut a = SampleAssembler::new("l", "r", 5_000_000);
-        let mut imu = Imu::default();
-        imu.header = header(1_000_000, "imu_link");
-        imu.angular_velocity.z = 0.5;
+        let imu = Imu {
+            header: header(1_000_000, "imu_link"),
+            angular_velocity: Vector3 {
+                x: 0.0,
+                y: 0.0,
+                z: 0.5,
+            },
+            ..Default::default()
+        };
         a.on_imu(&imu).unwrap();
-        let mut o = Odometry::default();
-        o.header = header(1_000_000, "odom");
+        let mut o = Odometry {
+            header: header(1_000_000, "odom"),
+            ..Default::default()
+        };
         o.pose.pose.position = Point {
             x: 1.0,
             y: 2.0,
