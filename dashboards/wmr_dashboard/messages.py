@@ -24,6 +24,7 @@ class MessageKind(enum.IntEnum):
     SlipEstimate = 4
     ControllerStatus = 5
     PlantTruth = 6
+    WheelSpeedCommand = 7
 
 
 class ControllerMode(enum.IntEnum):
@@ -162,6 +163,22 @@ class TorqueCommand(Message):
 
 
 @dataclass(frozen=True)
+class WheelSpeedCommand(Message):
+    """Controller -> base with its own wheel-speed loop (output mode `velocity`): the encoder
+    wheel speed set-points [rad/s] answering one sensor sample, or a zero-speed stop (`kind`)."""
+
+    KIND: ClassVar[MessageKind] = MessageKind.WheelSpeedCommand
+    FORMAT: ClassVar[str] = "<QQddIII"
+    seq: int
+    t_ns: int
+    omega_d_l: float
+    omega_d_r: float
+    limited: int
+    mode: ControllerMode
+    kind: CommandKind
+
+
+@dataclass(frozen=True)
 class SlipEstimate(Message):
     """Controller -> anyone: the slip observer's estimate after one sensor sample."""
 
@@ -233,12 +250,14 @@ MESSAGE_TYPES: dict[MessageKind, type[Message]] = {
         SlipEstimate,
         ControllerStatus,
         PlantTruth,
+        WheelSpeedCommand,
     )
 }
 
 # Which fields hold an enum, per message type (the struct gives their raw u32 index).
 ENUM_FIELDS: dict[type[Message], dict[str, type[enum.IntEnum]]] = {
     TorqueCommand: {"mode": ControllerMode, "kind": CommandKind},
+    WheelSpeedCommand: {"mode": ControllerMode, "kind": CommandKind},
     ControllerStatus: {"mode": ControllerMode, "reason": ModeReason},
 }
 

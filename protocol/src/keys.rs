@@ -5,6 +5,7 @@
 //! | `wmr/<robot>/sensors`            | [`SensorSample`]   | plant / base         |
 //! | `wmr/<robot>/reference`          | [`ReferenceSample`]| planner (or plant)   |
 //! | `wmr/<robot>/torque`             | [`TorqueCommand`]  | controller           |
+//! | `wmr/<robot>/wheel_speed`        | [`WheelSpeedCommand`] | controller (output mode `velocity`) |
 //! | `wmr/<robot>/slip`               | [`SlipEstimate`]   | controller           |
 //! | `wmr/<robot>/status`             | [`ControllerStatus`]| controller          |
 //! | `wmr/<robot>/truth`              | [`PlantTruth`]     | simulator only       |
@@ -14,6 +15,7 @@
 //! [`SensorSample`]: crate::SensorSample
 //! [`ReferenceSample`]: crate::ReferenceSample
 //! [`TorqueCommand`]: crate::TorqueCommand
+//! [`WheelSpeedCommand`]: crate::WheelSpeedCommand
 //! [`SlipEstimate`]: crate::SlipEstimate
 //! [`ControllerStatus`]: crate::ControllerStatus
 //! [`PlantTruth`]: crate::PlantTruth
@@ -58,6 +60,11 @@ pub fn reference(robot: &str) -> String {
 /// Torque commands, controller → base.
 pub fn torque(robot: &str) -> String {
     key(robot, "torque")
+}
+/// Wheel-speed commands, controller → a base with its own wheel-speed loop (output mode
+/// `velocity`; instead of `torque`).
+pub fn wheel_speed(robot: &str) -> String {
+    key(robot, "wheel_speed")
 }
 /// Slip estimates, controller → anyone.
 pub fn slip(robot: &str) -> String {
@@ -132,6 +139,7 @@ mod tests {
         assert_eq!(controller_id_of("wmr/r1/alive/controller"), None);
         assert_eq!(controller_id_of("wmr/r1/alive/planner"), None);
         assert_eq!(robot_of("wmr/r1/torque"), Some("r1"));
+        assert_eq!(wheel_speed("r1"), "wmr/r1/wheel_speed");
         assert_eq!(robot_of("other/r1/torque"), None);
     }
 

@@ -34,17 +34,20 @@ pub enum MessageKind {
     ControllerStatus = 5,
     /// [`PlantTruth`].
     PlantTruth = 6,
+    /// [`WheelSpeedCommand`].
+    WheelSpeedCommand = 7,
 }
 
 impl MessageKind {
     /// All kinds, in kind-byte order.
-    pub const ALL: [MessageKind; 6] = [
+    pub const ALL: [MessageKind; 7] = [
         MessageKind::SensorSample,
         MessageKind::ReferenceSample,
         MessageKind::TorqueCommand,
         MessageKind::SlipEstimate,
         MessageKind::ControllerStatus,
         MessageKind::PlantTruth,
+        MessageKind::WheelSpeedCommand,
     ];
 
     /// The kind for a header's kind byte, if it is one this version knows.
@@ -61,6 +64,7 @@ impl MessageKind {
             MessageKind::SlipEstimate => SlipEstimate::BODY_LEN,
             MessageKind::ControllerStatus => ControllerStatus::BODY_LEN,
             MessageKind::PlantTruth => PlantTruth::BODY_LEN,
+            MessageKind::WheelSpeedCommand => WheelSpeedCommand::BODY_LEN,
         }
     }
 
@@ -73,6 +77,7 @@ impl MessageKind {
             MessageKind::SlipEstimate => "SlipEstimate",
             MessageKind::ControllerStatus => "ControllerStatus",
             MessageKind::PlantTruth => "PlantTruth",
+            MessageKind::WheelSpeedCommand => "WheelSpeedCommand",
         }
     }
 }
@@ -296,6 +301,48 @@ pub struct TorqueCommand {
 
 impl WireMessage for TorqueCommand {
     const KIND: MessageKind = MessageKind::TorqueCommand;
+    const BODY_LEN: usize = 8 + 8 + 8 + 8 + 4 + 4 + 4;
+}
+
+/// Bits of [`WheelSpeedCommand::limited`].
+pub mod wheel_speed_limit {
+    /// ω_d,l was capped (compensation factor, |ω_d| or rate limit).
+    pub const LEFT: u32 = 1 << 0;
+    /// ω_d,r was capped.
+    pub const RIGHT: u32 = 1 << 1;
+    /// Every defined bit.
+    pub const ALL: u32 = LEFT | RIGHT;
+    /// Bits this version does not define: senders write 0, receivers reject.
+    pub const RESERVED: u32 = !ALL;
+}
+
+/// Controller → a base with its own wheel-speed loop (output mode `velocity`): the wheel
+/// speed set-points for one sensor sample, or a zero-speed stop. Same `seq` / `t_ns` / `mode`
+/// / `kind` semantics as [`TorqueCommand`]: only an [`CommandKind::Answer`] answers sample
+/// `seq`; every other kind is a stop with zero wheel speed (the base brakes its wheels to
+/// standstill with its own loop).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct WheelSpeedCommand {
+    /// Sequence number of the [`SensorSample`] this command answers (`Answer`) or refuses
+    /// (`Refused`), or of the last accepted one (`WatchdogStop`, `ShutdownStop`).
+    pub seq: u64,
+    /// Sample time of that sensor sample [ns, plant clock].
+    pub t_ns: u64,
+    /// Left encoder wheel speed set-point ω_d,l [rad/s] (slip-compensated:
+    /// η_d,l / (1 − î_l), capped).
+    pub omega_d_l: f64,
+    /// Right encoder wheel speed set-point ω_d,r [rad/s].
+    pub omega_d_r: f64,
+    /// Cap flags, see [`wheel_speed_limit`].
+    pub limited: u32,
+    /// Controller mode that produced this command.
+    pub mode: ControllerMode,
+    /// What this command is; only [`CommandKind::Answer`] answers sample `seq`.
+    pub kind: CommandKind,
+}
+
+impl WireMessage for WheelSpeedCommand {
+    const KIND: MessageKind = MessageKind::WheelSpeedCommand;
     const BODY_LEN: usize = 8 + 8 + 8 + 8 + 4 + 4 + 4;
 }
 

@@ -10,8 +10,8 @@
 //! one place, next to its tests, as `protocol/README.md` lists them.
 
 use crate::messages::{
-    saturation, sensor_valid, slip_flags, CommandKind, ControllerMode, ReferenceSample,
-    SensorSample, SlipEstimate, TorqueCommand,
+    saturation, sensor_valid, slip_flags, wheel_speed_limit, CommandKind, ControllerMode,
+    ReferenceSample, SensorSample, SlipEstimate, TorqueCommand, WheelSpeedCommand,
 };
 
 /// Physical limits against which inputs are checked. Defaults suit the paper's robot. This is
@@ -259,6 +259,34 @@ impl Limits {
         Ok(())
     }
 
+    /// Checks a wheel-speed command as a base with its own wheel-speed loop receives it, by
+    /// the rules of [`Limits::check_command`]: ω_d,l, ω_d,r finite and |ω_d| ≤
+    /// [`Limits::max_wheel_speed`]; no reserved `limited` bit; every kind but
+    /// [`CommandKind::Answer`], and an `Answer` outside mode `Tracking`, has zero wheel speed
+    /// and no cap flag; `WatchdogStop` and `ShutdownStop` are in mode `SafeStop`.
+    pub fn check_wheel_speed_command(&self, c: &WheelSpeedCommand) -> Result<(), ValidationError> {
+        check("omega_d_l", c.omega_d_l, self.max_wheel_speed)?;
+        check("omega_d_r", c.omega_d_r, self.max_wheel_speed)?;
+        check_reserved("limited", c.limited, wheel_speed_limit::RESERVED)?;
+        let zero = !c.kind.is_answer() || c.mode != ControllerMode::Tracking;
+        if zero {
+            check_zero("omega_d_l", c.omega_d_l)?;
+            check_zero("omega_d_r", c.omega_d_r)?;
+            check_zero("limited", f64::from(c.limited))?;
+        }
+        let stop = matches!(
+            c.kind,
+            CommandKind::WatchdogStop | CommandKind::ShutdownStop
+        );
+        if stop && c.mode != ControllerMode::SafeStop {
+            return Err(ValidationError::Inconsistent {
+                field: "mode",
+                detail: "a watchdog or shutdown stop must be in mode SafeStop",
+            });
+        }
+        Ok(())
+    }
+
     /// Checks every field of a reference.
     pub fn check_reference(&self, r: &ReferenceSample) -> Result<(), ValidationError> {
         check("x_r", r.x_r, self.max_position)?;
@@ -433,6 +461,93 @@ mod tests {
                 ValidationError::Inconsistent { field: "mode", .. }
             ));
         }
+    }
+
+    #[test]
+    fn wheel_speed_commands_are_checked_by_kind() {
+        let l = Limits::default();
+        let answer = WheelSpeedCommand {
+            seq: 3,
+            t_ns: 3_000_000,
+            omega_d_l: 17.0,
+            omega_d_r: -23.5,
+            limited: wheel_speed_limit::LEFT,
+            mode: ControllerMode::Tracking,
+            kind: CommandKind::Answer,
+        };
+        assert!(l.check_wheel_speed_command(&answer).is_ok());
+        let bad = |c: WheelSpeedCommand| l.check_wheel_speed_command(&c).unwrap_err();
+        assert!(matches!(
+            bad(WheelSpeedCommand {
+                omega_d_l: f64::INFINITY,
+                ..answer
+            }),
+            ValidationError::NonFinite {
+                field: "omega_d_l",
+                ..
+            }
+        ));
+        assert!(matches!(
+            bad(WheelSpeedCommand {
+                omega_d_r: 2.0e3 + 1.0,
+                ..answer
+            }),
+            ValidationError::OutOfRange {
+                field: "omega_d_r",
+                ..
+            }
+        ));
+        assert_eq!(
+            bad(WheelSpeedCommand {
+                limited: 1 << 2,
+                ..answer
+            }),
+            ValidationError::ReservedBits {
+                field: "limited",
+                bits: 1 << 2
+            }
+        );
+        // Stops and answers outside Tracking carry zero wheel speed.
+        assert!(matches!(
+            bad(WheelSpeedCommand {
+                mode: ControllerMode::Waiting,
+                ..answer
+            }),
+            ValidationError::OutOfRange {
+                field: "omega_d_l",
+                ..
+            }
+        ));
+        let zero = WheelSpeedCommand {
+            omega_d_l: 0.0,
+            omega_d_r: 0.0,
+            limited: 0,
+            ..answer
+        };
+        for kind in CommandKind::ALL {
+            let c = WheelSpeedCommand {
+                kind,
+                mode: ControllerMode::SafeStop,
+                ..zero
+            };
+            assert!(l.check_wheel_speed_command(&c).is_ok(), "{c:?}");
+            if !kind.is_answer() {
+                assert!(l
+                    .check_wheel_speed_command(&WheelSpeedCommand {
+                        omega_d_r: 1.0,
+                        ..c
+                    })
+                    .is_err());
+            }
+        }
+        assert!(matches!(
+            bad(WheelSpeedCommand {
+                kind: CommandKind::WatchdogStop,
+                mode: ControllerMode::Tracking,
+                ..zero
+            }),
+            ValidationError::Inconsistent { field: "mode", .. }
+        ));
     }
 
     #[test]

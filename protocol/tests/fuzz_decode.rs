@@ -95,6 +95,22 @@ fn check_payload(bytes: &[u8]) {
             }
         }
     }
+    if let Some(c) = decodes::<WheelSpeedCommand>(bytes) {
+        decoded += 1;
+        if limits.check_wheel_speed_command(&c).is_ok() {
+            VALID.fetch_add(1, Relaxed);
+            for w in [c.omega_d_l, c.omega_d_r] {
+                assert!(w.is_finite() && w.abs() <= limits.max_wheel_speed, "{c:?}");
+            }
+            if !c.kind.is_answer() {
+                assert_eq!(
+                    (c.omega_d_l, c.omega_d_r, c.limited),
+                    (0.0, 0.0, 0),
+                    "{c:?}"
+                );
+            }
+        }
+    }
     if let Some(e) = decodes::<SlipEstimate>(bytes) {
         decoded += 1;
         if check_slip_estimate(&e).is_ok() {

@@ -307,7 +307,7 @@ fn readme_enum_tables_match_the_codec() {
 
 #[test]
 fn readme_bit_tables_match_the_code() {
-    let defined: [(&str, BTreeMap<&str, u32>, u32); 3] = [
+    let defined: [(&str, BTreeMap<&str, u32>, u32); 4] = [
         (
             "`sensor_valid` bits",
             BTreeMap::from([
@@ -324,6 +324,14 @@ fn readme_bit_tables_match_the_code() {
             "`saturation` bits",
             BTreeMap::from([("LEFT", saturation::LEFT), ("RIGHT", saturation::RIGHT)]),
             saturation::ALL,
+        ),
+        (
+            "`wheel_speed_limit` bits",
+            BTreeMap::from([
+                ("LEFT", wheel_speed_limit::LEFT),
+                ("RIGHT", wheel_speed_limit::RIGHT),
+            ]),
+            wheel_speed_limit::ALL,
         ),
         (
             "`slip_flags` bits",
@@ -353,6 +361,7 @@ fn readme_bit_tables_match_the_code() {
     }
     assert_eq!(sensor_valid::RESERVED, !sensor_valid::ALL);
     assert_eq!(saturation::RESERVED, !saturation::ALL);
+    assert_eq!(wheel_speed_limit::RESERVED, !wheel_speed_limit::ALL);
     assert_eq!(slip_flags::RESERVED, !slip_flags::ALL);
 }
 

@@ -14,6 +14,8 @@
 //! - [`payload`]: mass added at a time, `[plant.payload]` (both models);
 //! - [`sensors`]: encoders, IMU yaw rate, pose, ground speed with rate/noise/bias, seeded;
 //! - [`actuator`]: torque limit and the torque report, `[plant.actuator]`;
+//! - [`base`]: what the base takes, torques or wheel speeds through its own PI loop,
+//!   `[plant.base]`;
 //! - [`link`]: loss bursts, timestamp jitter and latency of the samples, `[plant.link]`;
 //! - [`wheels`]: the wheels' true rolling radii, `[plant.wheels]`;
 //! - [`spec`]: the `[plant]` table of a scenario (robot, initial state, slip schedule or
@@ -27,6 +29,7 @@
 #![allow(rustdoc::broken_intra_doc_links)]
 
 pub mod actuator;
+pub mod base;
 pub mod floor;
 pub mod link;
 pub mod payload;

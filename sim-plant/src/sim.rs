@@ -20,6 +20,7 @@
 //! ([`crate::wheels`]) enter both models; the true slip stays relative to them.
 
 use crate::actuator::TorqueReport;
+use crate::base::{BaseKind, SpeedLoop};
 use crate::link::Link;
 use crate::plant::{Plant, State};
 use crate::sensors::{Sensors, TrueSignals};
@@ -84,6 +85,15 @@ enum Model {
     },
 }
 
+/// What a period is driven with.
+#[derive(Clone, Copy, Debug)]
+enum Drive {
+    /// A torque held over the period [N·m].
+    Torque([f64; 2]),
+    /// Wheel-speed set-points [rad/s] for the base's loop.
+    Speed([f64; 2]),
+}
+
 /// The true signals of one instant, in either model.
 struct Now {
     state: State,
@@ -114,6 +124,8 @@ pub struct Simulation {
     trace: Trace,
     diverged: bool,
     saturated_steps: u64,
+    /// The base's wheel-speed loop (a velocity base, `[plant.base] kind = "velocity"`).
+    speed_loop: Option<SpeedLoop>,
 }
 
 impl Simulation {
@@ -141,7 +153,18 @@ impl Simulation {
                 }
             }
         };
+        let base = spec.base_spec();
+        let speed_loop = (base.kind == BaseKind::Velocity).then(|| {
+            let mut l = SpeedLoop::new(&base, &spec.robot);
+            // Rolling at the start: the loop holds the torque that keeps the robot rolling,
+            // C̄(w) η (the Coriolis term of the wheel-space model).
+            let eta = spec.robot.wheel_speeds(i.v, i.w);
+            let hold = spec.robot.c_bar(i.w) * eta;
+            l.preload([hold.x, hold.y]);
+            l
+        });
         Ok(Self {
+            speed_loop,
             spec: spec.clone(),
             slip: SlipTimeline::new(&spec.slip),
             model,
@@ -294,42 +317,61 @@ impl Simulation {
         step
     }
 
+    /// True if the base takes wheel-speed commands (`[plant.base] kind = "velocity"`).
+    pub fn takes_wheel_speeds(&self) -> bool {
+        self.speed_loop.is_some()
+    }
+
+    /// Apply the base's command over one period: a torque τ [N·m] (torque base, as
+    /// [`Simulation::apply`]) or encoder wheel-speed set-points ω_d [rad/s] (velocity base:
+    /// its PI loop turns them into torque at every loop sub-step, `crate::base`). Returns the
+    /// torque applied (a velocity base: the period's mean).
+    pub fn apply_command(&mut self, command: [f64; 2]) -> [f64; 2] {
+        if self.speed_loop.is_some() {
+            self.advance(Drive::Speed(command))
+        } else {
+            self.apply(command)
+        }
+    }
+
     /// Apply torque τ [N·m] over one period (non-finite values count as 0, actuator limits
     /// applied), record the period and advance. Returns the torque actually applied; no-op
     /// (zero) once done.
     pub fn apply(&mut self, tau: [f64; 2]) -> [f64; 2] {
+        self.advance(Drive::Torque(tau))
+    }
+
+    fn advance(&mut self, drive: Drive) -> [f64; 2] {
         if self.is_done() {
             return [0.0; 2];
         }
         let step = self.sample();
         self.pending = None;
-        let mut tau = tau;
         let mut nonfinite = false;
-        for v in tau.iter_mut() {
-            if !v.is_finite() {
-                nonfinite = true;
-                *v = 0.0;
+        let mut finite = |mut v: [f64; 2]| {
+            for x in v.iter_mut() {
+                if !x.is_finite() {
+                    nonfinite = true;
+                    *x = 0.0;
+                }
             }
-        }
-        if let Some(lim) = self.spec.actuator.torque_limit {
-            if tau.iter().any(|v| v.abs() >= lim) {
-                self.saturated_steps += 1;
+            v
+        };
+        let drive = match drive {
+            Drive::Torque(t) => Drive::Torque(finite(t)),
+            Drive::Speed(w) => Drive::Speed(finite(w)),
+        };
+        let lim = self.spec.actuator.torque_limit;
+        let clip = |mut t: [f64; 2]| {
+            if let Some(lim) = lim {
+                for v in t.iter_mut() {
+                    *v = v.clamp(-lim, lim);
+                }
             }
-            for v in tau.iter_mut() {
-                *v = v.clamp(-lim, lim);
-            }
-        }
+            t
+        };
+        let at_limit = |t: &[f64; 2]| lim.is_some_and(|lim| t.iter().any(|v| v.abs() >= lim));
         let n = self.now();
-        self.trace.push(TraceRow {
-            k: self.k,
-            t_ns: step.truth.t_ns,
-            state: n.state,
-            omega: n.omega,
-            slip: n.slip,
-            tau,
-            v_lat: n.v_lat,
-            mu: n.mu,
-        });
         let t = self.time();
         if let Some(p) = self.spec.payload {
             if !self.payload_on && p.is_on(t) {
@@ -343,14 +385,40 @@ impl Simulation {
         }
         let dist = self.spec.disturbance;
         let wheels = self.spec.wheels;
+        let dt = self.spec.dt_s;
+        let loop_steps = self.spec.base_spec().substeps(dt);
+        let mut speed_loop = self.speed_loop;
+        let mut saturated = false;
+        let mut tau_sum = [0.0; 2];
+        let mut torque_of = |omega: [f64; 2], h: f64| -> [f64; 2] {
+            let raw = match (drive, speed_loop.as_mut()) {
+                (Drive::Speed(w), Some(l)) => l.torque(w, omega, h),
+                (Drive::Speed(_), None) => [0.0; 2],
+                (Drive::Torque(t), _) => t,
+            };
+            saturated |= at_limit(&raw);
+            let tau = clip(raw);
+            tau_sum[0] += tau[0] * h;
+            tau_sum[1] += tau[1] * h;
+            tau
+        };
+        let speed = matches!(drive, Drive::Speed(_));
         let ok = match &mut self.model {
             Model::Scheduled { plant, state } => {
-                let n = self.spec.plant_substeps.max(1);
-                let h = self.spec.dt_s / n as f64;
-                // The η dynamics see the wheel torques over the radius scale (crate::wheels).
-                let tau_eta = wheels.on_eta(tau);
+                let mut steps = self.spec.plant_substeps.max(1);
+                if speed {
+                    steps = steps.max(loop_steps);
+                }
+                let h = dt / steps as f64;
+                let slip = n.slip;
                 let mut st = *state;
-                for j in 0..n {
+                let mut tau = [0.0; 2];
+                for j in 0..steps {
+                    if speed || j == 0 {
+                        tau = torque_of(wheels.encoder([st[3], st[4]], slip), h);
+                    }
+                    // The η dynamics see the wheel torques over the radius scale (crate::wheels).
+                    let tau_eta = wheels.on_eta(tau);
                     st = plant.rk4(&st, t + j as f64 * h, h, tau_eta, |tt| {
                         wheels.on_eta(dist.at(tt))
                     });
@@ -359,14 +427,21 @@ impl Simulation {
                 st.iter().all(|v| v.is_finite()) && st[3].abs() <= 1e4 && st[4].abs() <= 1e4
             }
             Model::Traction { model, state } => {
-                let n = self.spec.plant_substeps.max(MIN_SUBSTEPS);
-                let h = self.spec.dt_s / n as f64;
-                let net = |tt: f64| {
-                    let d = dist.at(tt);
-                    [tau[0] - d[0], tau[1] - d[1]]
-                };
+                let mut steps = self.spec.plant_substeps.max(MIN_SUBSTEPS);
+                if speed {
+                    steps = steps.max(loop_steps);
+                }
+                let h = dt / steps as f64;
                 let mut st = *state;
-                for j in 0..n {
+                let mut tau = [0.0; 2];
+                for j in 0..steps {
+                    if speed || j == 0 {
+                        tau = torque_of([st[6], st[7]], h);
+                    }
+                    let net = |tt: f64| {
+                        let d = dist.at(tt);
+                        [tau[0] - d[0], tau[1] - d[1]]
+                    };
                     let tj = t + j as f64 * h;
                     let rate = dist.rate(tj);
                     st = model.ros2(&st, h, net(tj), net(tj + h), [-rate[0], -rate[1]]);
@@ -375,6 +450,26 @@ impl Simulation {
                 st.iter().all(|v| v.is_finite()) && st[6].abs() <= 1e4 && st[7].abs() <= 1e4
             }
         };
+        self.speed_loop = speed_loop;
+        if saturated {
+            self.saturated_steps += 1;
+        }
+        // The torque of the period: a torque base's own; a velocity base's mean (its loop ran
+        // at every sub-step).
+        let tau = match drive {
+            Drive::Torque(t) => clip(t),
+            Drive::Speed(_) => [tau_sum[0] / dt, tau_sum[1] / dt],
+        };
+        self.trace.push(TraceRow {
+            k: self.k,
+            t_ns: step.truth.t_ns,
+            state: n.state,
+            omega: n.omega,
+            slip: n.slip,
+            tau,
+            v_lat: n.v_lat,
+            mu: n.mu,
+        });
         self.last_tau = tau;
         self.k += 1;
         if nonfinite || !ok {

@@ -11,6 +11,7 @@
 //! system reads only its own table (the closed-loop crate `wmr-loop` reads all three).
 
 pub use crate::actuator::Actuator;
+pub use crate::base::{BaseKind, BaseSpec};
 use crate::floor::Floor;
 use crate::link::LinkSpec;
 use crate::payload::Payload;
@@ -240,6 +241,12 @@ pub struct PlantSpec {
     pub sensors: SensorSpec,
     /// Actuator limits and torque report.
     pub actuator: Actuator,
+    /// The command the base takes: torques, or wheel speeds through its own PI loop
+    /// (`[plant.base]`; the robot file's `[base]` table if the scenario has none).
+    pub base: BaseSpec,
+    /// The robot file's `[base]` table, if it has one (set by `resolve`).
+    #[serde(skip)]
+    pub robot_file_base: Option<BaseSpec>,
     /// What the wire does to the sensor samples (default: nothing).
     pub link: LinkSpec,
     /// The wheels' true rolling radii (default: the nominal r).
@@ -270,6 +277,8 @@ impl Default for PlantSpec {
             disturbance: Disturbance::default(),
             sensors: SensorSpec::default(),
             actuator: Actuator::default(),
+            base: BaseSpec::default(),
+            robot_file_base: None,
             link: LinkSpec::default(),
             wheels: WheelSpec::default(),
         }
@@ -323,9 +332,23 @@ impl PlantSpec {
                 Some(v) => Some(v.try_into().map_err(parse)?),
                 None => None,
             };
+            self.robot_file_base = match table.remove("base") {
+                Some(v) => Some(v.try_into().map_err(parse)?),
+                None => None,
+            };
             self.robot = toml::Value::Table(table).try_into().map_err(parse)?;
         }
         self.validate()
+    }
+
+    /// The base in use: `[plant.base]` if the scenario sets anything in it, else the robot
+    /// file's `[base]`, else the defaults (a torque base).
+    pub fn base_spec(&self) -> BaseSpec {
+        if self.base == BaseSpec::default() {
+            self.robot_file_base.unwrap_or(self.base)
+        } else {
+            self.base
+        }
     }
 
     /// True if the plant runs the traction model (it has a floor).
@@ -388,6 +411,9 @@ impl PlantSpec {
             p.validate().map_err(SpecError::Invalid)?;
         }
         self.actuator.validate().map_err(SpecError::Invalid)?;
+        self.base_spec()
+            .validate(&self.robot, self.dt_s, self.floor.is_some())
+            .map_err(SpecError::Invalid)?;
         self.link.validate(self.dt_s).map_err(SpecError::Invalid)?;
         self.wheels.validate().map_err(SpecError::Invalid)?;
         Ok(())

@@ -18,6 +18,7 @@ pub fn decode_as_json(bytes: &[u8]) -> Result<Value, DecodeError> {
         MessageKind::SlipEstimate => j::<SlipEstimate>(bytes),
         MessageKind::ControllerStatus => j::<ControllerStatus>(bytes),
         MessageKind::PlantTruth => j::<PlantTruth>(bytes),
+        MessageKind::WheelSpeedCommand => j::<WheelSpeedCommand>(bytes),
     }
 }
 
@@ -154,6 +155,30 @@ pub fn examples() -> Vec<(&'static str, Vec<u8>, serde_json::Value)> {
                 saturated: 0,
                 mode: ControllerMode::SafeStop,
                 kind: CommandKind::ShutdownStop,
+            },
+        ),
+        entry(
+            "wheel_speed_command",
+            &WheelSpeedCommand {
+                seq: 1234,
+                t_ns: 1_234_000_000,
+                omega_d_l: 24.287_109_375,
+                omega_d_r: -28.75,
+                limited: wheel_speed_limit::LEFT,
+                mode: ControllerMode::Tracking,
+                kind: CommandKind::Answer,
+            },
+        ),
+        entry(
+            "wheel_speed_command_watchdog_stop",
+            &WheelSpeedCommand {
+                seq: 4321,
+                t_ns: 4_321_000_000,
+                omega_d_l: 0.0,
+                omega_d_r: 0.0,
+                limited: 0,
+                mode: ControllerMode::SafeStop,
+                kind: CommandKind::WatchdogStop,
             },
         ),
         entry(

@@ -28,4 +28,4 @@ pub mod sweep;
 
 pub use evaluate::{EvalSummary, Evaluator};
 pub use run::run_closed_loop;
-pub use scenario::{Scenario, ScenarioError};
+pub use scenario::{Output, Scenario, ScenarioError};

@@ -13,7 +13,9 @@ use std::time::{Duration, Instant};
 
 use wmr_control::ControllerKind;
 use wmr_planner::Planner;
-use wmr_protocol::{decode, keys, slip_flags, ControllerStatus, SlipEstimate, TorqueCommand};
+use wmr_protocol::{
+    decode, keys, slip_flags, ControllerStatus, SlipEstimate, TorqueCommand, WheelSpeedCommand,
+};
 use wmr_sim::Trace;
 
 use crate::evaluate::{EvalSummary, Evaluator};
@@ -27,6 +29,7 @@ pub struct WireRecorder {
     rt: tokio::runtime::Runtime,
     session: zenoh::Session,
     torques: Log<TorqueCommand>,
+    wheel_speeds: Log<WheelSpeedCommand>,
     slips: Log<SlipEstimate>,
     statuses: Log<ControllerStatus>,
     _subs: Vec<zenoh::pubsub::Subscriber<()>>,
@@ -75,10 +78,17 @@ impl WireRecorder {
             .block_on(wmr_link::open_session(&args, wmr_link::Role::Client))
             .expect("recorder session");
         let torques: Log<TorqueCommand> = Arc::default();
+        let wheel_speeds: Log<WheelSpeedCommand> = Arc::default();
         let slips: Log<SlipEstimate> = Arc::default();
         let statuses: Log<ControllerStatus> = Arc::default();
         let subs = vec![
             subscribe(&rt, &session, keys::torque(robot), torques.clone()),
+            subscribe(
+                &rt,
+                &session,
+                keys::wheel_speed(robot),
+                wheel_speeds.clone(),
+            ),
             subscribe(&rt, &session, keys::slip(robot), slips.clone()),
             subscribe(&rt, &session, keys::status(robot), statuses.clone()),
         ];
@@ -86,6 +96,7 @@ impl WireRecorder {
             rt,
             session,
             torques,
+            wheel_speeds,
             slips,
             statuses,
             _subs: subs,
@@ -186,6 +197,14 @@ impl WireRecorder {
             .clone()
     }
 
+    /// Wheel-speed commands seen so far (a controller in output mode `velocity`).
+    pub fn wheel_speeds(&self) -> Vec<(Instant, WheelSpeedCommand)> {
+        self.wheel_speeds
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .clone()
+    }
+
     /// Statuses seen so far.
     pub fn statuses(&self) -> Vec<(Instant, ControllerStatus)> {
         self.statuses
@@ -229,6 +248,10 @@ impl WireRecorder {
             .unwrap_or_else(|p| p.into_inner())
             .clear();
         self.slips.lock().unwrap_or_else(|p| p.into_inner()).clear();
+        self.wheel_speeds
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .clear();
         self.statuses
             .lock()
             .unwrap_or_else(|p| p.into_inner())

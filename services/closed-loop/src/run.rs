@@ -7,18 +7,32 @@
 //! stamp (as the controller service does); when none arrives (lost, or not yet due under
 //! latency) it is not called and the plant holds the last torque. The evaluator records every
 //! period against the reference of the period's true time, with the last slip estimate.
+//!
+//! The command is the controller's torque, or in output mode `velocity` its wheel speeds
+//! ω_d, which the plant's velocity base turns into a torque with its own loop
+//! (`Simulation::apply_command`); a lost sample holds the last command either way.
 
 use crate::evaluate::{EvalSummary, Evaluator};
-use crate::scenario::Scenario;
+use crate::scenario::{Output, Scenario};
 use wmr_control::{Controller, ControllerKind};
 use wmr_planner::Planner;
 use wmr_sim::Simulation;
+
+/// The name a run of `s` with `kind` is reported under: the kind in torque mode,
+/// `<kind>+velocity` in velocity mode, `open-loop` for the `diff_drive_controller` baseline.
+pub fn run_label(s: &Scenario, kind: ControllerKind) -> String {
+    match s.output() {
+        Output::Torque => kind.name().to_string(),
+        Output::Velocity => format!("{}+velocity", kind.name()),
+        Output::OpenLoop => "open-loop".to_string(),
+    }
+}
 
 /// An evaluator for a run of `s` with controller `kind`.
 pub fn evaluator(s: &Scenario, kind: ControllerKind) -> Evaluator {
     Evaluator::new(
         &s.name,
-        kind.name(),
+        &run_label(s, kind),
         &s.plant.sensors.profile,
         s.eval_from_s,
         s.plant.slip.change_times(),
@@ -35,16 +49,17 @@ pub fn run_closed_loop(s: &Scenario, kind: ControllerKind) -> (EvalSummary, Eval
     let mut ctrl = Controller::new(&s.controller_config(kind))
         .expect("controller config was validated at load");
     let mut eval = evaluator(s, kind);
-    let mut tau = [0.0; 2];
+    let velocity = s.output() != Output::Torque;
+    let mut command = [0.0; 2];
     let mut i_hat = [0.0; 2];
     while !sim.is_done() && !eval.diverged() {
         let step = sim.sample();
         if let Some(m) = &step.sent {
             let out = ctrl.step(m, &planner.reference_at(m.t_ns));
-            tau = out.tau;
+            command = if velocity { out.omega_d } else { out.tau };
             i_hat = out.i_hat;
         }
-        sim.apply(tau);
+        sim.apply_command(command);
         let row = *sim
             .trace()
             .rows()

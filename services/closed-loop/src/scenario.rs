@@ -8,9 +8,50 @@
 
 use serde::{Deserialize, Serialize};
 use std::path::Path;
-use wmr_control::{ControllerConfig, ControllerKind};
+use wmr_control::{ControllerConfig, ControllerKind, OutputMode, VelocityLaw};
 use wmr_planner::PlannerSpec;
+use wmr_sim::spec::BaseKind;
 use wmr_sim::PlantSpec;
+
+/// The three ways of driving the base that `docs/control.md` compares (`wmr-eval --output`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Output {
+    /// Torque base, the controller's torques (the paper's dynamic loop).
+    Torque,
+    /// Velocity base, the controller's slip-compensated wheel speeds.
+    Velocity,
+    /// Velocity base, `diff_drive_controller`'s open-loop wheel speeds from the reference
+    /// twist (no feedback, no slip compensation).
+    OpenLoop,
+}
+
+impl Output {
+    /// Its name (`torque`, `velocity`, `open-loop`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Output::Torque => "torque",
+            Output::Velocity => "velocity",
+            Output::OpenLoop => "open-loop",
+        }
+    }
+
+    /// The controller overrides (TOML) that select it.
+    pub fn controller_overrides(self) -> &'static str {
+        match self {
+            Output::Torque => "mode = \"torque\"",
+            Output::Velocity => "mode = \"velocity\"\nvelocity.law = \"compensated\"",
+            Output::OpenLoop => "mode = \"velocity\"\nvelocity.law = \"open-loop\"",
+        }
+    }
+
+    /// The plant's base kind it needs.
+    pub fn base(self) -> BaseKind {
+        match self {
+            Output::Torque => BaseKind::Torque,
+            Output::Velocity | Output::OpenLoop => BaseKind::Velocity,
+        }
+    }
+}
 
 /// Error loading a scenario.
 #[derive(Debug, thiserror::Error)]
@@ -125,6 +166,25 @@ impl Scenario {
         Ok(s)
     }
 
+    /// The same scenario driven as `output`: the controller's `mode` (and `velocity.law`)
+    /// and the plant's base kind set to match (the base's other `[plant.base]` values kept).
+    pub fn with_output(mut self, output: Output) -> Result<Scenario, ScenarioError> {
+        let mut base = self.plant.base_spec();
+        base.kind = output.base();
+        self.plant.base = base;
+        self.plant.validate()?;
+        self.with_controller_overrides(output.controller_overrides())
+    }
+
+    /// How this scenario drives the base.
+    pub fn output(&self) -> Output {
+        match (self.controller.mode, self.controller.velocity.law) {
+            (OutputMode::Torque, _) => Output::Torque,
+            (OutputMode::Velocity, VelocityLaw::Compensated) => Output::Velocity,
+            (OutputMode::Velocity, VelocityLaw::OpenLoop) => Output::OpenLoop,
+        }
+    }
+
     /// Merge more controller overrides (a TOML fragment such as `fwnn.rules = 3`).
     pub fn with_controller_overrides(mut self, fragment: &str) -> Result<Scenario, ScenarioError> {
         let t: toml::Table =
@@ -153,6 +213,15 @@ impl Scenario {
             .map_err(|e: toml::de::Error| ScenarioError::Parse(format!("controller: {e}")))?;
         cfg.dt = self.plant.dt_s;
         cfg.validate()?;
+        let velocity_base = self.plant.base_spec().kind == BaseKind::Velocity;
+        if velocity_base != (cfg.mode == OutputMode::Velocity) {
+            return Err(ScenarioError::Invalid(format!(
+                "controller mode {:?} does not drive a base of kind {:?}: set [controller] mode \
+                 and [plant.base] kind together (wmr-eval --output does)",
+                cfg.mode.name(),
+                self.plant.base_spec().kind
+            )));
+        }
         self.controller = cfg;
         Ok(())
     }

@@ -45,10 +45,20 @@ fn every_scenario_loads() {
         "circle-slip-base-faults",
         "waypoints-slip-lab",
         "calibration-wheels-lab",
+        "ice-patch-velocity",
     ] {
         assert!(names.iter().any(|m| m == n), "missing {n}");
     }
     assert!(Scenario::from_toml_str("bogus = 1", None).is_err());
+    assert!(
+        Scenario::from_toml_str("[controller]\nmode = \"velocity\"", None).is_err(),
+        "a velocity controller needs a velocity base"
+    );
+    assert!(Scenario::from_toml_str(
+        "[controller]\nmode = \"velocity\"\n[plant.base]\nkind = \"velocity\"",
+        None
+    )
+    .is_ok());
     assert!(Scenario::from_toml_str("[controller]\nbogus = 1", None).is_err());
     assert!(
         Scenario::from_toml_str("[controller]\ndt = 0.002", None).is_err(),

@@ -10,6 +10,7 @@ use crate::robust::RobustConfig;
 use crate::sample_clock::ClockConfig;
 use crate::time_scale::TimeScaleConfig;
 use crate::traction::TractionConfig;
+use crate::velocity_output::{OutputMode, VelocityConfig};
 use serde::{Deserialize, Serialize};
 use std::str::FromStr;
 use wmr_model::RobotParams;
@@ -87,6 +88,12 @@ impl std::fmt::Display for ControllerKind {
 pub struct ControllerConfig {
     /// Which controller.
     pub kind: ControllerKind,
+    /// What the controller outputs: wheel torques (`torque`, the paper's dynamic loop) or
+    /// slip-compensated wheel speeds for a base with its own wheel-speed loop (`velocity`,
+    /// `crate::velocity_output`).
+    pub mode: OutputMode,
+    /// The velocity output's law and caps (used in mode `velocity`).
+    pub velocity: VelocityConfig,
     /// Nominal control period dt [s]: the base's sample period (first step, the sample clock's
     /// schedule). Not a configuration key: the service sets it from
     /// `service.control_period_s`, a scenario from `plant.dt_s` — one source of truth.
@@ -146,6 +153,8 @@ impl Default for ControllerConfig {
     fn default() -> Self {
         Self {
             kind: ControllerKind::FwnnSmo,
+            mode: OutputMode::Torque,
+            velocity: VelocityConfig::default(),
             dt: 1e-3,
             clock: ClockConfig::default(),
             encoder_scale: [1.0, 1.0],
@@ -308,6 +317,7 @@ impl ControllerConfig {
         if let Some(v) = self.speed_limit {
             pos("speed_limit", v)?;
         }
+        self.velocity.validate().map_err(ConfigError::Invalid)?;
         Ok(())
     }
 }

@@ -1,6 +1,8 @@
 //! The composed controller: estimator → slip observer → reference time scaling → kinematic
 //! loop → dynamic loop (FWNN + H∞ law, or ASMC) → traction control → torque limit with
-//! anti-windup → soft start.
+//! anti-windup → soft start. In output mode `velocity` the kinematic loop's η_d goes to the
+//! velocity output instead of the dynamic loop (`crate::velocity_output`: ω_d = η_d/(1 − î),
+//! capped, rate-limited), and the torque is zero.
 //!
 //! One value per robot, no global state, deterministic: the output is a pure function of the
 //! configuration and the sequence of (sample, reference) inputs (time comes from
@@ -20,6 +22,7 @@ use crate::observer::{sine_sat, SlipObserver};
 use crate::sample_clock::SampleClock;
 use crate::time_scale::TimeScaler;
 use crate::traction::TractionControl;
+use crate::velocity_output::{self, OutputMode, RateLimiter, SlipFilter, VelocityLaw};
 use nalgebra::{Matrix2, Vector2};
 use serde::{Deserialize, Serialize};
 use wmr_model::{measured, tracking_error, Measurement, Reference};
@@ -55,6 +58,14 @@ pub struct ControlOutput {
     /// How far the tracked reference lags the given one along its path [s] (traction
     /// control's time scaling; 0 when it has caught up).
     pub ref_delay_s: f64,
+    /// Output mode `velocity`: encoder wheel speed set-points [ω_d,l, ω_d,r] [rad/s]
+    /// (zero in mode `torque`).
+    pub omega_d: [f64; 2],
+    /// Output mode `velocity`: wheels whose ω_d a cap changed
+    /// (`velocity_output::LIMITED_LEFT` / `LIMITED_RIGHT`).
+    pub wheel_limited: u32,
+    /// The kinematic loop's ground-referred wheel speeds η_d [rad/s].
+    pub eta_d: [f64; 2],
 }
 
 /// Learned FWNN parameters, enough to restore a network.
@@ -148,6 +159,10 @@ pub struct Controller {
     /// The last step was traction-limited with the reference ahead: slow the reference.
     slow: bool,
     warm: Option<WarmPrior>,
+    /// Output mode `velocity`: the rate limit's last command.
+    rate: RateLimiter,
+    /// Output mode `velocity`: the slip estimate the compensation uses, low-passed.
+    slip_lp: SlipFilter,
 }
 
 /// A measured torque this far short of the command [N·m] ...
@@ -201,6 +216,8 @@ impl Controller {
             start_t_ns: None,
             slow: false,
             warm: None,
+            rate: RateLimiter::new(),
+            slip_lp: SlipFilter::default(),
         })
     }
 
@@ -230,6 +247,8 @@ impl Controller {
         self.start_t_ns = None;
         self.slow = false;
         self.warm = None;
+        self.rate.reset();
+        self.slip_lp = SlipFilter::default();
         match &mut self.law {
             Law::Hinf(f) => {
                 if !f.is_finite() {
@@ -420,7 +439,12 @@ impl Controller {
                 ..ControlOutput::default()
             }
         };
-        let finite = out.tau.iter().all(|v| v.is_finite()) && self.state_finite();
+        let finite = out
+            .tau
+            .iter()
+            .chain(out.omega_d.iter())
+            .all(|v| v.is_finite())
+            && self.state_finite();
         if finite {
             out
         } else {
@@ -477,7 +501,7 @@ impl Controller {
         let eta_ground = p.wheel_speeds(st.v, st.w);
 
         // Slip observer (fwnn-smo) or η̂ = ω (no estimation).
-        let (eta_hat, i_hat, s_obs, mut flags) = if cfg.kind.has_observer() {
+        let (eta_hat, i_hat, i_inst, s_obs, mut flags) = if cfg.kind.has_observer() {
             let mut o =
                 self.obs
                     .update(&cfg.observer, p, st.theta, st.v, st.w, st.omega, dt, period);
@@ -494,10 +518,11 @@ impl Controller {
                     self.last_ratio[k] = (o.eta_hat[k] / st.omega[k]).clamp(0.0, 2.0);
                 }
             }
-            (o.eta_hat, o.i_report, o.s, o.flags)
+            (o.eta_hat, o.i_report, o.i_hat, o.s, o.flags)
         } else {
             (
                 st.omega,
+                Vector2::zeros(),
                 Vector2::zeros(),
                 Vector2::zeros(),
                 slip_flags::NO_OBSERVER,
@@ -532,6 +557,45 @@ impl Controller {
             &r,
             cfg.speed_limit,
         );
+
+        if cfg.mode == OutputMode::Velocity {
+            // The base closes the wheel-speed loop: no dynamic loop, no torque.
+            let i_comp = self.slip_lp.step(cfg.velocity.slip_tau_s, i_inst, dt);
+            let cmd = match cfg.velocity.law {
+                VelocityLaw::Compensated => {
+                    velocity_output::compensate(&cfg.velocity, kin.eta_d, i_comp)
+                }
+                VelocityLaw::OpenLoop => {
+                    velocity_output::open_loop(&cfg.velocity, r_given.v_r, r_given.w_r, p.r, p.b)
+                }
+            };
+            let cmd = self.rate.step(&cfg.velocity, cmd, st.omega, dt);
+            self.slow = false;
+            for k in 0..2 {
+                let spin = if k == 0 {
+                    slip_flags::SPIN_LEFT
+                } else {
+                    slip_flags::SPIN_RIGHT
+                };
+                if st.omega[k].abs() > 1.5 * eta_ground[k].abs() + 5.0 {
+                    flags |= spin;
+                }
+            }
+            return ControlOutput {
+                i_hat: vec2(i_hat),
+                s_obs: vec2(s_obs),
+                slip_flags: flags,
+                x_e: err.x_e,
+                y_e: err.y_e,
+                theta_e: err.theta_e,
+                v_lat_hat: st.v_lat,
+                ref_delay_s: self.scaler.delay_s(),
+                omega_d: vec2(cmd.omega_d),
+                wheel_limited: cmd.limited,
+                eta_d: vec2(kin.eta_d),
+                ..ControlOutput::default()
+            };
+        }
 
         // Dynamic loop.
         let rb = &cfg.robust;
@@ -715,6 +779,9 @@ impl Controller {
             numerical_fault: false,
             v_lat_hat: st.v_lat,
             ref_delay_s: self.scaler.delay_s(),
+            omega_d: [0.0; 2],
+            wheel_limited: 0,
+            eta_d: vec2(kin.eta_d),
         }
     }
 }

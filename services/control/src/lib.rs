@@ -23,8 +23,10 @@ pub mod robust;
 pub mod sample_clock;
 pub mod time_scale;
 pub mod traction;
+pub mod velocity_output;
 
 pub use calibration::{Calibration, CalibrationConfig, CalibrationError, Calibrator};
 pub use config::{ConfigError, ControllerConfig, ControllerKind};
 pub use controller::{ControlOutput, Controller, FwnnWeights, Learned};
+pub use velocity_output::{OutputMode, VelocityConfig, VelocityLaw};
 pub use wmr_model::{Measurement, Reference, RobotParams};

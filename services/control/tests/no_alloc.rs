@@ -4,7 +4,7 @@
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
-use wmr_control::{Controller, ControllerConfig, ControllerKind};
+use wmr_control::{Controller, ControllerConfig, ControllerKind, OutputMode};
 use wmr_model::{measured as sensor_valid, Measurement, Reference};
 
 struct Counting;
@@ -33,10 +33,15 @@ fn allocs() -> u64 {
 
 #[test]
 fn step_allocates_nothing() {
-    for kind in ControllerKind::ALL {
+    for (kind, mode) in ControllerKind::ALL
+        .into_iter()
+        .map(|k| (k, OutputMode::Torque))
+        .chain([(ControllerKind::FwnnSmo, OutputMode::Velocity)])
+    {
         for rules in [3usize, 15] {
             let mut cfg = ControllerConfig {
                 kind,
+                mode,
                 torque_limit: 2.0,
                 speed_limit: Some(1.5),
                 ..Default::default()
@@ -87,17 +92,27 @@ fn step_allocates_nothing() {
             assert_eq!(
                 after - before,
                 0,
-                "{kind:?} with {rules} rules allocated in step"
+                "{kind:?} ({mode:?}) with {rules} rules allocated in step"
             );
-            assert!(
-                outs.iter().any(|o| o.saturated != 0),
-                "the test should exercise saturation"
-            );
+            if mode == OutputMode::Torque {
+                assert!(
+                    outs.iter().any(|o| o.saturated != 0),
+                    "the test should exercise saturation"
+                );
+            } else {
+                assert!(
+                    outs.iter().any(|o| o.wheel_limited != 0),
+                    "the test should exercise the wheel-speed caps"
+                );
+                assert!(outs.iter().all(|o| o.tau == [0.0; 2]), "no torque");
+            }
             assert!(
                 outs.iter().any(|o| o.numerical_fault),
                 "the NaN reference should trip a reset"
             );
-            assert!(outs.iter().all(|o| o.tau.iter().all(|v| v.is_finite())));
+            assert!(outs
+                .iter()
+                .all(|o| o.tau.iter().chain(&o.omega_d).all(|v| v.is_finite())));
         }
     }
 }

@@ -16,7 +16,7 @@ use wmr_control::{ControlOutput, Controller};
 use wmr_protocol::{
     decode, encode_into, slip_flags, Accepted, CommandKind, ControllerMode, ControllerStatus,
     DecodeError, Limits, MessageCounters, ModeReason, ReferenceSample, RejectReason, SensorSample,
-    SlipEstimate, StreamGuard, TorqueCommand, ValidationError, Window,
+    SlipEstimate, StreamGuard, TorqueCommand, ValidationError, WheelSpeedCommand, Window,
 };
 
 use crate::cadence::Cadence;
@@ -54,7 +54,8 @@ const LOG_EVERY: Duration = Duration::from_secs(1);
 /// Encoded messages to publish after one event; slices borrow the loop's buffers.
 #[derive(Debug, Default)]
 pub struct Outgoing<'a> {
-    /// Torque command.
+    /// The command: a `TorqueCommand` (for the `torque` key), or in output mode `velocity` a
+    /// `WheelSpeedCommand` (for the `wheel_speed` key; [`RobotLoop::velocity_output`]).
     pub torque: Option<&'a [u8]>,
     /// Slip estimate.
     pub slip: Option<&'a [u8]>,
@@ -107,6 +108,8 @@ pub struct RobotLoop {
     answer_buf: Vec<u8>,
     slip_buf: Vec<u8>,
     status_buf: Vec<u8>,
+    /// Output mode `velocity`: commands are `WheelSpeedCommand`s (stops at zero speed).
+    velocity: bool,
 }
 
 /// Log budgets of the lines a peer can trigger.
@@ -179,7 +182,14 @@ impl RobotLoop {
             answer_buf: Vec::with_capacity(64),
             slip_buf: Vec::with_capacity(64),
             status_buf: Vec::with_capacity(256),
+            velocity: config.controller.mode == wmr_control::OutputMode::Velocity,
         })
+    }
+
+    /// True in output mode `velocity`: [`Outgoing::torque`] holds `WheelSpeedCommand`s, to be
+    /// published on `wmr/<robot>/wheel_speed`.
+    pub fn velocity_output(&self) -> bool {
+        self.velocity
     }
 
     /// Robot id.
@@ -482,19 +492,36 @@ impl RobotLoop {
         self.last_output = out;
 
         let tracking = mode == ControllerMode::Tracking;
-        let tau = if tracking { out.tau } else { [0.0, 0.0] };
-        encode_into(
-            &TorqueCommand {
-                seq: sample.seq,
-                t_ns: sample.t_ns,
-                tau_l: tau[0],
-                tau_r: tau[1],
-                saturated: if tracking { out.saturated } else { 0 },
-                mode,
-                kind: CommandKind::Answer,
-            },
-            &mut self.answer_buf,
-        );
+        if self.velocity {
+            // Stops and every mode but Tracking: zero wheel speed.
+            let w = if tracking { out.omega_d } else { [0.0, 0.0] };
+            encode_into(
+                &WheelSpeedCommand {
+                    seq: sample.seq,
+                    t_ns: sample.t_ns,
+                    omega_d_l: w[0],
+                    omega_d_r: w[1],
+                    limited: if tracking { out.wheel_limited } else { 0 },
+                    mode,
+                    kind: CommandKind::Answer,
+                },
+                &mut self.answer_buf,
+            );
+        } else {
+            let tau = if tracking { out.tau } else { [0.0, 0.0] };
+            encode_into(
+                &TorqueCommand {
+                    seq: sample.seq,
+                    t_ns: sample.t_ns,
+                    tau_l: tau[0],
+                    tau_r: tau[1],
+                    saturated: if tracking { out.saturated } else { 0 },
+                    mode,
+                    kind: CommandKind::Answer,
+                },
+                &mut self.answer_buf,
+            );
+        }
         encode_into(
             &SlipEstimate {
                 seq: sample.seq,
@@ -647,8 +674,24 @@ impl RobotLoop {
         }
     }
 
-    /// A zero-torque command of a non-answer `kind` for sample (`seq`, `t_ns`).
+    /// A zero-torque (zero wheel speed, output mode `velocity`) command of a non-answer
+    /// `kind` for sample (`seq`, `t_ns`).
     fn encode_stop(&mut self, kind: CommandKind, seq: u64, t_ns: u64) {
+        if self.velocity {
+            encode_into(
+                &WheelSpeedCommand {
+                    seq,
+                    t_ns,
+                    omega_d_l: 0.0,
+                    omega_d_r: 0.0,
+                    limited: 0,
+                    mode: self.mode,
+                    kind,
+                },
+                &mut self.torque_buf,
+            );
+            return;
+        }
         encode_into(
             &TorqueCommand {
                 seq,

@@ -234,3 +234,45 @@ fn a_restarted_base_drops_the_old_clocks_references_and_takes_the_planners_new_o
         ControllerMode::Tracking
     );
 }
+
+#[test]
+fn velocity_mode_answers_with_wheel_speeds_and_stops_at_zero_speed() {
+    let mut config = ServiceConfig::default();
+    config.controller.mode = wmr_control::OutputMode::Velocity;
+    let mut lp = RobotLoop::new("r1", &config).unwrap();
+    assert!(lp.velocity_output());
+    let now = Instant::now();
+    let w = |out: &Outgoing<'_>| -> WheelSpeedCommand {
+        decode(out.torque.expect("a command")).expect("a WheelSpeedCommand")
+    };
+    let waiting = w(&lp.on_sensor(&sample(0), now));
+    assert_eq!(
+        (waiting.mode, waiting.omega_d_l, waiting.omega_d_r),
+        (ControllerMode::Waiting, 0.0, 0.0)
+    );
+    lp.on_reference(&reference(1));
+    let answer = w(&lp.on_sensor(&sample(1), now));
+    assert_eq!((answer.kind, answer.seq), (CommandKind::Answer, 1));
+    assert_eq!(answer.mode, ControllerMode::Tracking);
+    // The reference asks 1 m/s straight ahead: 20 rad/s a wheel, near what the kinematic loop
+    // asks with the robot on the reference.
+    assert!((answer.omega_d_l - 20.0).abs() < 2.0, "{answer:?}");
+    assert!(Limits::default().check_wheel_speed_command(&answer).is_ok());
+    // A torque decoder refuses the bytes: the base cannot mistake them for a torque.
+    assert!(decode::<TorqueCommand>(lp.on_sensor(&sample(1), now).torque.unwrap()).is_err());
+    let trip = w(&lp.on_tick(now + Duration::from_millis(50)));
+    assert_eq!(
+        (trip.kind, trip.mode, trip.omega_d_l, trip.omega_d_r),
+        (
+            CommandKind::WatchdogStop,
+            ControllerMode::SafeStop,
+            0.0,
+            0.0
+        )
+    );
+    let stop = w(&lp.on_shutdown());
+    assert_eq!(
+        (stop.kind, stop.omega_d_l),
+        (CommandKind::ShutdownStop, 0.0)
+    );
+}

@@ -445,7 +445,17 @@ impl Service {
             id: id.to_string(),
             state: Mutex::new(lp),
             outputs: Outputs {
-                torque: publisher(session, Stream::Torque, id).await?,
+                // Output mode `velocity`: the commands are wheel speeds, on `wheel_speed`.
+                torque: publisher(
+                    session,
+                    if config.controller.mode == wmr_control::OutputMode::Velocity {
+                        Stream::WheelSpeed
+                    } else {
+                        Stream::Torque
+                    },
+                    id,
+                )
+                .await?,
                 slip: publisher(session, Stream::Slip, id).await?,
                 status: publisher(session, Stream::Status, id).await?,
                 me: me.clone(),

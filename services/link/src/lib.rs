@@ -276,6 +276,9 @@ pub enum Stream {
     Reference,
     /// `torque`: controller → base.
     Torque,
+    /// `wheel_speed`: controller → a base with its own wheel-speed loop (output mode
+    /// `velocity`).
+    WheelSpeed,
     /// `slip`: controller → anyone.
     Slip,
     /// `status`: controller → anyone.
@@ -286,10 +289,11 @@ pub enum Stream {
 
 impl Stream {
     /// Every stream.
-    pub const ALL: [Stream; 6] = [
+    pub const ALL: [Stream; 7] = [
         Stream::Sensors,
         Stream::Reference,
         Stream::Torque,
+        Stream::WheelSpeed,
         Stream::Slip,
         Stream::Status,
         Stream::Truth,
@@ -301,6 +305,7 @@ impl Stream {
             Stream::Sensors => keys::sensors(robot),
             Stream::Reference => keys::reference(robot),
             Stream::Torque => keys::torque(robot),
+            Stream::WheelSpeed => keys::wheel_speed(robot),
             Stream::Slip => keys::slip(robot),
             Stream::Status => keys::status(robot),
             Stream::Truth => keys::truth(robot),
@@ -313,6 +318,7 @@ impl Stream {
             Stream::Sensors => "sensors",
             Stream::Reference => "reference",
             Stream::Torque => "torque",
+            Stream::WheelSpeed => "wheel_speed",
             Stream::Slip => "slip",
             Stream::Status => "status",
             Stream::Truth => "truth",
@@ -337,7 +343,7 @@ pub struct Qos {
 /// (a reference is published ahead of its time, so a lost one would be missed at its sample).
 pub fn qos(stream: Stream) -> Qos {
     let (priority, express, congestion) = match stream {
-        Stream::Sensors | Stream::Torque | Stream::Slip | Stream::Truth => {
+        Stream::Sensors | Stream::Torque | Stream::WheelSpeed | Stream::Slip | Stream::Truth => {
             (Priority::RealTime, true, CongestionControl::Drop)
         }
         Stream::Reference | Stream::Status => (Priority::Data, false, CongestionControl::Block),

@@ -7,6 +7,12 @@
 //! stamps the arrival time and queues it to the stepping loop. A command that fails is
 //! counted and dropped, never applied.
 //!
+//! A velocity base (`[plant.base] kind = "velocity"`) subscribes to `wheel_speed` instead of
+//! `torque` and checks each `WheelSpeedCommand` with `Limits::check_wheel_speed_command`; the
+//! stepping loops see it as an [`Arrival`] like a torque command, its set-points ω_d [rad/s]
+//! in the `tau_l` / `tau_r` slots (seq, t_ns, mode and kind unchanged), which
+//! `Simulation::apply_command` hands to the base's wheel-speed loop.
+//!
 //! Several robots may share one process and one session (a lockstep fleet, `lockstep.rs`):
 //! each robot's link queues its commands, tagged with the robot's index, into one channel
 //! ([`commands`]), so one loop waits on all of them at once.
@@ -17,7 +23,7 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use wmr_link::{publisher, LinkError, Stream};
-use wmr_protocol::{decode, encode_into, keys, Limits, TorqueCommand};
+use wmr_protocol::{decode, encode_into, keys, Limits, TorqueCommand, WheelSpeedCommand};
 use wmr_protocol::{PlantTruth, SensorSample};
 use zenoh::pubsub::{Publisher, Subscriber};
 use zenoh::sample::SampleKind;
@@ -30,7 +36,8 @@ use crate::binding::Binding;
 pub struct Arrival {
     /// Index of the robot whose link received it ([`CommandSink::robot`]).
     pub robot: usize,
-    /// The decoded, validated command.
+    /// The decoded, validated command: a torque base's torques [N·m], or a velocity base's
+    /// wheel-speed set-points ω_d [rad/s] in `tau_l` / `tau_r` (module doc).
     pub cmd: TorqueCommand,
     /// When its callback ran.
     pub at: Instant,
@@ -75,12 +82,14 @@ pub struct PlantLink {
 }
 
 impl PlantLink {
-    /// Declares the plant's publishers and the torque subscriber for `robot`; accepted
-    /// commands go to `sink`; `truth` adds the simulator-only truth stream.
+    /// Declares the plant's publishers and the command subscriber for `robot` (`torque`, or
+    /// `wheel_speed` when `wheel_speeds`: a velocity base); accepted commands go to `sink`;
+    /// `truth` adds the simulator-only truth stream.
     pub async fn declare(
         session: &Session,
         robot: &str,
         truth: bool,
+        wheel_speeds: bool,
         sink: CommandSink,
     ) -> Result<PlantLink, LinkError> {
         let zerr = |e: zenoh::Error| LinkError::Open(e.to_string());
@@ -95,7 +104,12 @@ impl PlantLink {
         let binding = Arc::new(Mutex::new(Binding::default()));
         let bnd = binding.clone();
         let limits = Limits::default();
-        let torque_key = keys::torque(robot);
+        let torque_key = if wheel_speeds {
+            keys::wheel_speed(robot)
+        } else {
+            keys::torque(robot)
+        };
+        let sub_key = torque_key.clone();
         let tokens = session
             .liveliness()
             .declare_subscriber(keys::controllers_alive(robot))
@@ -114,7 +128,7 @@ impl PlantLink {
             .map_err(zerr)?;
         let bnd = binding.clone();
         let torque_sub = session
-            .declare_subscriber(keys::torque(robot))
+            .declare_subscriber(sub_key)
             .callback(move |s| {
                 let at = Instant::now();
                 let attachment = s.attachment().map(|a| a.to_bytes());
@@ -134,14 +148,34 @@ impl PlantLink {
                     }
                     return;
                 }
-                let checked = decode::<TorqueCommand>(&s.payload().to_bytes())
-                    .map_err(|e| e.to_string())
-                    .and_then(|cmd| {
-                        limits
-                            .check_command(&cmd)
-                            .map(|()| cmd)
-                            .map_err(|e| e.to_string())
-                    });
+                let bytes = s.payload().to_bytes();
+                let checked = if wheel_speeds {
+                    decode::<WheelSpeedCommand>(&bytes)
+                        .map_err(|e| e.to_string())
+                        .and_then(|c| {
+                            limits
+                                .check_wheel_speed_command(&c)
+                                .map(|()| TorqueCommand {
+                                    seq: c.seq,
+                                    t_ns: c.t_ns,
+                                    tau_l: c.omega_d_l,
+                                    tau_r: c.omega_d_r,
+                                    saturated: 0,
+                                    mode: c.mode,
+                                    kind: c.kind,
+                                })
+                                .map_err(|e| e.to_string())
+                        })
+                } else {
+                    decode::<TorqueCommand>(&bytes)
+                        .map_err(|e| e.to_string())
+                        .and_then(|cmd| {
+                            limits
+                                .check_command(&cmd)
+                                .map(|()| cmd)
+                                .map_err(|e| e.to_string())
+                        })
+                };
                 match checked {
                     Ok(cmd) => {
                         let _ = ttx.send(Arrival {

@@ -129,7 +129,7 @@ impl Stepper {
         while !robot.sim.is_done() {
             let step = robot.sim.sample();
             let Some(m) = step.sent else {
-                robot.sim.apply(self.last_tau);
+                robot.sim.apply_command(self.last_tau);
                 progress(&robot.sim);
                 continue;
             };
@@ -203,7 +203,7 @@ pub fn run(
                         );
                         st.pending = None;
                         st.last_tau = tau;
-                        robot.sim.apply(tau);
+                        robot.sim.apply_command(tau);
                         progress(&robot.sim);
                         st.advance(robot, &mut progress);
                     }

@@ -3,7 +3,7 @@
 //! ```text
 //! wmr-plant --scenario sim-plant/scenarios/paper-circle-slip.toml [--clock lockstep|realtime]
 //!     [--robot ID[=SCENARIO] ...] [--zenoh-config FILE | --zenoh-connect EP ...]
-//!     [--trace FILE] [--json]
+//!     [--base torque|velocity] [--trace FILE] [--json]
 //! ```
 //! Reads the scenario's `[plant]` table. Prints its loop report (and with `--json` one JSON
 //! object as the last stdout line); `--trace` writes what it did per period (true state,
@@ -39,6 +39,15 @@ enum Clock {
     Realtime,
 }
 
+/// `--base`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum BaseArg {
+    /// Wheel torques on `torque`.
+    Torque,
+    /// Wheel speeds on `wheel_speed`, tracked by the base's PI loop.
+    Velocity,
+}
+
 #[derive(Debug, Parser)]
 #[command(
     name = "wmr-plant",
@@ -56,6 +65,10 @@ struct Args {
     /// fleet in this process.
     #[arg(long = "robot", value_name = "ID[=SCENARIO]", default_value = "r1")]
     robots: Vec<String>,
+    /// Replace the base kind of every robot's scenario (`[plant.base] kind`): `velocity`
+    /// takes `WheelSpeedCommand`s on `wheel_speed` through the base's own wheel-speed loop.
+    #[arg(long, value_enum)]
+    base: Option<BaseArg>,
     /// Replace the plant's duration [s].
     #[arg(long, value_name = "SECONDS")]
     duration_s: Option<f64>,
@@ -170,6 +183,14 @@ async fn run(args: Args) -> Result<Outcome, String> {
             }
             spec.duration_s = d;
         }
+        if let Some(b) = args.base {
+            let mut base = spec.base_spec();
+            base.kind = match b {
+                BaseArg::Torque => wmr_sim::spec::BaseKind::Torque,
+                BaseArg::Velocity => wmr_sim::spec::BaseKind::Velocity,
+            };
+            spec.base = base;
+        }
         let sim = Simulation::new(&spec).map_err(|e| format!("{id}: {e}"))?;
         let trace = match &args.trace {
             Some(t) => Some(trace_path(t, id, fleet)?),
@@ -188,6 +209,7 @@ async fn run(args: Args) -> Result<Outcome, String> {
             &session,
             &id,
             !args.no_truth,
+            sim.takes_wheel_speeds(),
             CommandSink::new(index, tx.clone()),
         )
         .await

@@ -171,7 +171,7 @@ pub fn run(
         if tau == [0.0; 2] {
             stats.stopped_periods += 1;
         }
-        sim.apply(tau);
+        sim.apply_command(tau);
         progress(sim);
     }
     std::thread::sleep(Duration::from_millis(50));

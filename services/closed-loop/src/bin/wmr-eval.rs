@@ -2,7 +2,9 @@
 //!
 //! `wmr-eval --scenario FILE --controller NAME --json` prints one JSON object as the last line;
 //! `--compare` runs every controller and prints a table; `--csv FILE` writes the time series;
-//! `--set 'fwnn.rules = 3'` merges a TOML fragment into the controller overrides.
+//! `--set 'fwnn.rules = 3'` merges a TOML fragment into the controller overrides;
+//! `--output torque|velocity|open-loop` drives the base as given (controller mode and plant
+//! base kind together; `--output all` runs the three, the comparison of `docs/control.md`).
 //!
 //! Campaigns (`wmr_loop::sweep`): `wmr-eval --sweep FILE [--shard i/N] [--out rows.csv]
 //! [--jobs N]` runs a grid / Monte-Carlo sweep on all cores and prints the summary per
@@ -16,7 +18,7 @@ use wmr_loop::report::table;
 use wmr_loop::sweep::{
     read_csv, render, run_sweep, summarise, write_csv, RunRow, Shard, SweepSpec,
 };
-use wmr_loop::{run_closed_loop, Scenario};
+use wmr_loop::{run_closed_loop, Output, Scenario};
 
 #[derive(Parser, Debug)]
 #[command(
@@ -57,6 +59,11 @@ struct Args {
     /// Controller override as a TOML fragment, e.g. 'fwnn.rules = 3' (repeatable).
     #[arg(long = "set")]
     set: Vec<String>,
+    /// How the base is driven: torque, velocity (slip-compensated wheel speeds to a base with
+    /// its own wheel-speed loop) or open-loop (diff_drive_controller); repeatable. Default:
+    /// as the scenario says.
+    #[arg(long, value_enum)]
+    output: Vec<Output>,
 }
 
 /// `--sweep`: runs it, writes the rows, prints the summary.
@@ -150,7 +157,18 @@ fn main() {
                 }
             };
         }
-        scenarios.push(s);
+        for &o in &args.output {
+            match s.clone().with_output(o) {
+                Ok(s) => scenarios.push(s),
+                Err(e) => {
+                    eprintln!("error: --output {}: {e}", o.name());
+                    std::process::exit(2);
+                }
+            }
+        }
+        if args.output.is_empty() {
+            scenarios.push(s);
+        }
     }
     let kinds: Vec<ControllerKind> = if args.compare {
         ControllerKind::ALL.to_vec()

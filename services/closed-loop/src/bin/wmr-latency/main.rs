@@ -121,7 +121,7 @@ fn start_rig(
     let timeout = Duration::from_millis(args.answer_timeout_ms.max(1));
     let (tx, commands) = wmr_plant::link::commands();
     let (link, raw) = rt.block_on(async {
-        let link = PlantLink::declare(&session, robot, true, CommandSink::new(0, tx))
+        let link = PlantLink::declare(&session, robot, true, false, CommandSink::new(0, tx))
             .await
             .map_err(|e| e.to_string())?;
         Ok::<_, String>((link, RawProbe::declare(&session, tag, timeout).await?))

@@ -1,0 +1,410 @@
+//! Velocity output mode (issue 13): for a base with its own wheel-speed loop, the controller
+//! commands encoder wheel speeds ω_d [rad/s] instead of torques.
+//!
+//! The kinematic loop (eq 30, 34) gives the ground-referred wheel speeds η_d [rad/s] the robot
+//! must roll at. A slipping wheel rolls slower than it turns, η_k = (1 − i_k) ω_k, so the
+//! wheel must *turn* at ω_d,k = η_d,k / (1 − î_k) for the ground to pass at η_d,k. With the
+//! observer's bounded two-sign slip estimate î_k (`wmr_model::slip_ratio`: î = 1 − η/ω under
+//! traction, î = ω/η − 1 in a braking skid, where the wheel turns slower than the ground
+//! passes) the ratio ω/η is 1/(1 − î) for î ≥ 0 and 1 + î for î < 0, so
+//!
+//!   ω_d,k = c_k η_d,k,   c_k = clamp(ω/η (î_k), 1/c_max, c_max)   (compensation factor [1])
+//!
+//! î is the observer's instantaneous estimate low-passed with `slip_tau_s` ([`SlipFilter`],
+//! 5 ms): î itself is formed from the encoder speed ω, so ω_d ∝ ω/η̂ feeds the wheel's speed
+//! back into its own set-point with unit gain; unfiltered, that path made a 100 Hz limit
+//! cycle with the base's loop at its torque limit (measured on `paper-circle-slip`, 20 Hz
+//! loop: ±3 N·m, 0.18 mm). Slower is not better: the filter delays the compensation after a
+//! slip step, the base's loop brakes the wheel meanwhile (measured max position error, 20 Hz
+//! loop: 3 ms 0.14 mm, 5 ms 0.13 mm, 10 ms 0.21 mm, 20 ms 0.52 mm).
+//!
+//! then |ω_d,k| ≤ ω_max and |ω̇_d,k| ≤ α_max. Why the caps: on ice ρ̂ → 0 (the wheel spins,
+//! the ground does not pass), 1/ρ̂ → ∞ and an uncapped command spins the wheel faster, which
+//! the observer reads as more slip, which asks for a faster wheel: a runaway that gains no
+//! traction (a spinning tyre past its peak slip transmits *less* force). c_max bounds how much
+//! slip is compensated (c_max = 2: î up to 0.5), ω_max bounds the wheel whatever the slip, and
+//! α_max bounds the step a new slip estimate (or a reference jump) asks of the base's loop.
+//!
+//! The open-loop law is ros2_control's `diff_drive_controller`: wheel speeds from the
+//! reference twist alone, ω_k = (v_r ∓ b w_r) / r, no pose feedback, no slip compensation
+//! (its own speed and acceleration limits are the ω_max and α_max here). It is the baseline
+//! the velocity mode is compared with in `docs/control.md`.
+//!
+//! Everything here is a pure function of its inputs plus the rate limiter's last command;
+//! nothing allocates.
+
+use nalgebra::Vector2;
+use serde::{Deserialize, Serialize};
+
+/// What the controller outputs.
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq, Hash, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum OutputMode {
+    /// Wheel torques τ [N·m] (`TorqueCommand`): the paper's dynamic loop.
+    #[default]
+    Torque,
+    /// Encoder wheel speeds ω_d [rad/s] (`WheelSpeedCommand`) for a base with its own
+    /// wheel-speed loop: the kinematic loop's η_d compensated for the slip estimate, capped.
+    Velocity,
+}
+
+impl OutputMode {
+    /// The kebab-case name.
+    pub fn name(self) -> &'static str {
+        match self {
+            OutputMode::Torque => "torque",
+            OutputMode::Velocity => "velocity",
+        }
+    }
+}
+
+/// How the velocity output makes its wheel speeds.
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq, Hash, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum VelocityLaw {
+    /// ω_d = c(î) η_d from the kinematic loop (pose feedback, slip compensation).
+    #[default]
+    Compensated,
+    /// `diff_drive_controller`: ω = (v_r ∓ b w_r)/r from the reference twist; no feedback, no
+    /// compensation (the baseline).
+    OpenLoop,
+}
+
+/// The velocity output's law and caps (`[controller.velocity]`).
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq)]
+#[serde(default, deny_unknown_fields)]
+pub struct VelocityConfig {
+    /// Which law makes the wheel speeds.
+    pub law: VelocityLaw,
+    /// Cap c_max ≥ 1 on the compensation factor 1/(1 − î) [1] (and 1/c_max its floor, in a
+    /// braking skid): slip beyond 1 − 1/c_max is not compensated.
+    pub max_compensation: f64,
+    /// Cap ω_max on every commanded |ω_d| [rad/s].
+    pub max_wheel_speed: f64,
+    /// Cap α_max on every commanded |ω̇_d| [rad/s²] (0: no rate limit).
+    pub max_wheel_accel: f64,
+    /// Time constant of the low-pass on the slip estimate the compensation uses [s] (0: none).
+    pub slip_tau_s: f64,
+}
+
+impl Default for VelocityConfig {
+    fn default() -> Self {
+        Self {
+            law: VelocityLaw::Compensated,
+            max_compensation: 2.0,
+            max_wheel_speed: 50.0,
+            max_wheel_accel: 500.0,
+            slip_tau_s: 0.005,
+        }
+    }
+}
+
+impl VelocityConfig {
+    /// Check every value.
+    pub fn validate(&self) -> Result<(), String> {
+        if !(self.max_compensation.is_finite() && self.max_compensation >= 1.0) {
+            return Err(format!(
+                "velocity.max_compensation must be finite and ≥ 1, got {}",
+                self.max_compensation
+            ));
+        }
+        if !(self.max_wheel_speed.is_finite() && self.max_wheel_speed > 0.0) {
+            return Err(format!(
+                "velocity.max_wheel_speed must be finite and > 0 rad/s, got {}",
+                self.max_wheel_speed
+            ));
+        }
+        if !(self.max_wheel_accel.is_finite() && self.max_wheel_accel >= 0.0) {
+            return Err(format!(
+                "velocity.max_wheel_accel must be finite and ≥ 0 rad/s², got {}",
+                self.max_wheel_accel
+            ));
+        }
+        if !(self.slip_tau_s.is_finite() && self.slip_tau_s >= 0.0) {
+            return Err(format!(
+                "velocity.slip_tau_s must be finite and ≥ 0 s, got {}",
+                self.slip_tau_s
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// First-order low-pass on the slip estimate î [1] the compensation uses, exact in the
+/// step's dt: î_f ← î_f + (1 − e^{−dt/τ}) (î − î_f); the first step takes î as is.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct SlipFilter {
+    state: Option<Vector2<f64>>,
+}
+
+impl SlipFilter {
+    /// The filtered estimate after `i_hat` over `dt` [s] with time constant `tau_s` [s]
+    /// (0: no filter).
+    pub fn step(&mut self, tau_s: f64, i_hat: Vector2<f64>, dt: f64) -> Vector2<f64> {
+        let out = match self.state {
+            Some(prev) if tau_s > 0.0 => {
+                let a = 1.0 - (-dt.max(0.0) / tau_s).exp();
+                prev + (i_hat - prev) * a
+            }
+            _ => i_hat,
+        };
+        self.state = Some(out);
+        out
+    }
+}
+
+/// Bit of a capped left wheel in [`WheelSpeeds::limited`] (the wire's `wheel_speed_limit`).
+pub const LIMITED_LEFT: u32 = 1 << 0;
+/// Bit of a capped right wheel.
+pub const LIMITED_RIGHT: u32 = 1 << 1;
+
+/// One step's wheel-speed command.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct WheelSpeeds {
+    /// Encoder wheel speed set-points [ω_d,l, ω_d,r] [rad/s].
+    pub omega_d: Vector2<f64>,
+    /// Wheels whose command a cap changed ([`LIMITED_LEFT`], [`LIMITED_RIGHT`]).
+    pub limited: u32,
+}
+
+fn bit(k: usize) -> u32 {
+    if k == 0 {
+        LIMITED_LEFT
+    } else {
+        LIMITED_RIGHT
+    }
+}
+
+/// The compensation factor ω/η of a slip estimate î [1]: 1/(1 − î) for î ≥ 0 (traction),
+/// 1 + î for î < 0 (braking skid); ∞ for î ≥ 1 or a non-finite î (to be capped).
+pub fn slip_factor(i_hat: f64) -> f64 {
+    if !i_hat.is_finite() || i_hat >= 1.0 {
+        f64::INFINITY
+    } else if i_hat >= 0.0 {
+        1.0 / (1.0 - i_hat)
+    } else {
+        (1.0 + i_hat).max(0.0)
+    }
+}
+
+/// The slip-compensated wheel speeds before the rate limit: ω_d,k = c_k η_d,k with
+/// c_k = clamp([`slip_factor`](î_k), 1/c_max, c_max), then |ω_d,k| ≤ ω_max.
+pub fn compensate(cfg: &VelocityConfig, eta_d: Vector2<f64>, i_hat: Vector2<f64>) -> WheelSpeeds {
+    let c_max = cfg.max_compensation;
+    let mut out = WheelSpeeds::default();
+    for k in 0..2 {
+        let c_raw = slip_factor(i_hat[k]);
+        let c = c_raw.clamp(1.0 / c_max, c_max);
+        if c != c_raw && eta_d[k] != 0.0 {
+            out.limited |= bit(k);
+        }
+        let w = c * eta_d[k];
+        let capped = w.clamp(-cfg.max_wheel_speed, cfg.max_wheel_speed);
+        if capped != w {
+            out.limited |= bit(k);
+        }
+        out.omega_d[k] = capped;
+    }
+    out
+}
+
+/// The open-loop (`diff_drive_controller`) wheel speeds of the reference twist:
+/// ω = [(v_r − b w_r)/r, (v_r + b w_r)/r] [rad/s] (r [m] wheel radius, b [m] half track),
+/// then |ω| ≤ ω_max.
+pub fn open_loop(cfg: &VelocityConfig, v_r: f64, w_r: f64, r: f64, b: f64) -> WheelSpeeds {
+    let raw = Vector2::new((v_r - b * w_r) / r, (v_r + b * w_r) / r);
+    let mut out = WheelSpeeds::default();
+    for k in 0..2 {
+        let capped = raw[k].clamp(-cfg.max_wheel_speed, cfg.max_wheel_speed);
+        if capped != raw[k] {
+            out.limited |= bit(k);
+        }
+        out.omega_d[k] = capped;
+    }
+    out
+}
+
+/// Rate limit |ω̇_d| ≤ α_max on the command: the last command it let through.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct RateLimiter {
+    last: Option<Vector2<f64>>,
+}
+
+impl RateLimiter {
+    /// No command yet.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Forget the last command (a controller reset).
+    pub fn reset(&mut self) {
+        self.last = None;
+    }
+
+    /// The last command let through [rad/s].
+    pub fn last(&self) -> Option<Vector2<f64>> {
+        self.last
+    }
+
+    /// `cmd` moved at most α_max·dt from the last command (from `from` [rad/s], the wheels'
+    /// measured speeds, on the first step); α_max = 0: no limit. Sets the limited bits of a
+    /// wheel it held back.
+    pub fn step(
+        &mut self,
+        cfg: &VelocityConfig,
+        mut cmd: WheelSpeeds,
+        from: Vector2<f64>,
+        dt: f64,
+    ) -> WheelSpeeds {
+        if cfg.max_wheel_accel > 0.0 && dt > 0.0 {
+            let prev = self.last.unwrap_or(from);
+            let d = cfg.max_wheel_accel * dt;
+            for k in 0..2 {
+                if prev[k].is_finite() {
+                    let lim = cmd.omega_d[k].clamp(prev[k] - d, prev[k] + d);
+                    if lim != cmd.omega_d[k] {
+                        cmd.limited |= bit(k);
+                        cmd.omega_d[k] = lim;
+                    }
+                }
+            }
+        }
+        self.last = Some(cmd.omega_d);
+        cmd
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn cfg() -> VelocityConfig {
+        VelocityConfig::default()
+    }
+
+    #[test]
+    fn compensation_divides_by_one_minus_slip() {
+        // î = 0.3 on the left, 0.2 on the right: ω_d = η_d / (1 − î).
+        let w = compensate(&cfg(), Vector2::new(17.0, 23.0), Vector2::new(0.3, 0.2));
+        assert!((w.omega_d.x - 17.0 / 0.7).abs() < 1e-12);
+        assert!((w.omega_d.y - 23.0 / 0.8).abs() < 1e-12);
+        assert_eq!(w.limited, 0);
+        // No slip: the kinematic loop's η_d as is.
+        let w = compensate(&cfg(), Vector2::new(17.0, -23.0), Vector2::new(0.0, 0.0));
+        assert_eq!(w.omega_d, Vector2::new(17.0, -23.0));
+    }
+
+    #[test]
+    fn a_wheel_on_ice_is_compensated_only_up_to_the_cap() {
+        // î = 0.95: uncapped it would ask 20× the ground speed.
+        let w = compensate(&cfg(), Vector2::new(10.0, 10.0), Vector2::new(0.95, 0.0));
+        assert_eq!(w.omega_d.x, 20.0, "c_max = 2");
+        assert_eq!(w.omega_d.y, 10.0);
+        assert_eq!(w.limited, LIMITED_LEFT);
+        // A nonsense estimate (î = 1, NaN): at most c_max, and never beyond ω_max.
+        let w = compensate(
+            &cfg(),
+            Vector2::new(40.0, -40.0),
+            Vector2::new(1.0, f64::NAN),
+        );
+        assert_eq!(w.omega_d, Vector2::new(50.0, -50.0));
+        assert_eq!(w.limited, LIMITED_LEFT | LIMITED_RIGHT);
+        // A braking skid (î = −0.2: ω = 0.8 η): the wheel is asked to turn slower than the
+        // ground passes; î = −0.75 is floored at 1/c_max.
+        let w = compensate(&cfg(), Vector2::new(20.0, 20.0), Vector2::new(-0.2, -0.75));
+        assert!((w.omega_d.x - 16.0).abs() < 1e-12);
+        assert_eq!(w.omega_d.y, 10.0, "floor 1/c_max");
+        assert_eq!(w.limited, LIMITED_RIGHT);
+    }
+
+    #[test]
+    fn the_speed_cap_holds_whatever_the_compensation() {
+        let c = VelocityConfig {
+            max_compensation: 100.0,
+            max_wheel_speed: 30.0,
+            ..cfg()
+        };
+        for i in [-0.99, -0.5, 0.0, 0.5, 0.9, 0.999_999] {
+            for eta in [-80.0, -5.0, 0.0, 5.0, 80.0] {
+                let w = compensate(&c, Vector2::new(eta, -eta), Vector2::new(i, i));
+                assert!(w.omega_d.iter().all(|v| v.abs() <= 30.0), "{i} {eta}");
+            }
+        }
+    }
+
+    #[test]
+    fn open_loop_is_the_reference_twist_through_the_wheel_kinematics() {
+        // The paper robot (r = 0.05 m, b = 0.15 m) on its 1 m/s, 1 rad/s circle.
+        let w = open_loop(&cfg(), 1.0, 1.0, 0.05, 0.15);
+        assert!((w.omega_d.x - 17.0).abs() < 1e-12 && (w.omega_d.y - 23.0).abs() < 1e-12);
+        assert_eq!(w.limited, 0);
+        let w = open_loop(&cfg(), 5.0, 0.0, 0.05, 0.15);
+        assert_eq!(w.omega_d, Vector2::new(50.0, 50.0));
+        assert_eq!(w.limited, LIMITED_LEFT | LIMITED_RIGHT);
+    }
+
+    #[test]
+    fn the_rate_limit_starts_from_the_wheels_and_bounds_each_step() {
+        let c = cfg(); // 500 rad/s²: 0.5 rad/s per 1 ms step
+        let mut rl = RateLimiter::new();
+        let target = WheelSpeeds {
+            omega_d: Vector2::new(20.0, 10.0),
+            limited: 0,
+        };
+        let w = rl.step(&c, target, Vector2::new(19.0, 10.2), 1e-3);
+        assert_eq!(w.omega_d, Vector2::new(19.5, 10.0));
+        assert_eq!(w.limited, LIMITED_LEFT);
+        let w = rl.step(&c, target, Vector2::zeros(), 1e-3);
+        assert_eq!(w.omega_d, Vector2::new(20.0, 10.0), "from the last command");
+        assert_eq!(w.limited, 0);
+        rl.reset();
+        let off = VelocityConfig {
+            max_wheel_accel: 0.0,
+            ..c
+        };
+        assert_eq!(rl.step(&off, target, Vector2::zeros(), 1e-3), target);
+    }
+
+    #[test]
+    fn the_slip_filter_is_a_first_order_lag() {
+        let mut f = SlipFilter::default();
+        let one = Vector2::new(0.3, 0.0);
+        assert_eq!(f.step(0.005, one, 1e-3), one, "first step as is");
+        let mut f = SlipFilter::default();
+        f.step(0.005, Vector2::zeros(), 1e-3);
+        let mut v = Vector2::zeros();
+        for _ in 0..5 {
+            v = f.step(0.005, one, 1e-3);
+        }
+        // One time constant: 1 − 1/e of the step.
+        assert!((v.x - 0.3 * (1.0 - (-1.0f64).exp())).abs() < 1e-12, "{v}");
+        let mut g = SlipFilter::default();
+        g.step(0.0, Vector2::zeros(), 1e-3);
+        assert_eq!(g.step(0.0, one, 1e-3), one, "τ = 0: no filter");
+    }
+
+    #[test]
+    fn bad_caps_are_refused() {
+        assert!(cfg().validate().is_ok());
+        for bad in [
+            VelocityConfig {
+                max_compensation: 0.9,
+                ..cfg()
+            },
+            VelocityConfig {
+                max_wheel_speed: 0.0,
+                ..cfg()
+            },
+            VelocityConfig {
+                max_wheel_accel: f64::NAN,
+                ..cfg()
+            },
+            VelocityConfig {
+                slip_tau_s: -1.0,
+                ..cfg()
+            },
+        ] {
+            assert!(bad.validate().is_err(), "{bad:?}");
+        }
+    }
+}
