@@ -171,7 +171,9 @@ impl ServiceConfig {
     /// Checks the values a TOML parser cannot.
     pub fn validate(&self) -> Result<(), ConfigError> {
         let s = &self.service;
-        self.ros2.check(&s.robots).map_err(ConfigError::Invalid)?;
+        self.ros2
+            .check(&s.robots, self.controller.mode)
+            .map_err(ConfigError::Invalid)?;
         s.realtime
             .validate()
             .map_err(|e| ConfigError::Invalid(format!("service.realtime: {e}")))?;

@@ -8,7 +8,8 @@
 //!   reference on the robot's clock, starting from the robot's pose at the first sample; a
 //!   twist older than the timeout counts as zero (the reference stops, the robot holds it).
 //! - [`SlipOdometry`]: odometry from the slip-corrected ground wheel speeds η̂ = (1 − î) ω.
-//! - [`command`], [`slip`]: the controller's outputs as `std_msgs/Float64MultiArray`;
+//! - [`command`], [`wheel_speeds`], [`slip`]: the controller's outputs as
+//!   `std_msgs/Float64MultiArray`;
 //!   [`diagnostics`]: its status as `diagnostic_msgs/DiagnosticArray`.
 
 use std::f64::consts::PI;
@@ -16,6 +17,7 @@ use std::f64::consts::PI;
 use wmr_model::measured;
 use wmr_protocol::{
     ControllerMode, ControllerStatus, ReferenceSample, SensorSample, SlipEstimate, TorqueCommand,
+    WheelSpeedCommand,
 };
 use wmr_ros2::msgs::{
     DiagnosticArray, DiagnosticStatus, Float64MultiArray, Header, Imu, JointState, Odometry, Point,
@@ -301,6 +303,15 @@ fn header(t_ns: u64, frame: &str) -> Header {
 pub fn command(cmd: &TorqueCommand) -> Float64MultiArray {
     Float64MultiArray {
         data: vec![cmd.tau_l, cmd.tau_r],
+        ..Default::default()
+    }
+}
+
+/// The command array for a `JointGroupVelocityController`: `[ω_d,l, ω_d,r]` [rad/s], the
+/// slip-compensated, capped wheel speeds (stops are zeros).
+pub fn wheel_speeds(cmd: &WheelSpeedCommand) -> Float64MultiArray {
+    Float64MultiArray {
+        data: vec![cmd.omega_d_l, cmd.omega_d_r],
         ..Default::default()
     }
 }

@@ -16,6 +16,7 @@ use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 use wmr_model::measured;
 use wmr_protocol::{
     decode, encode_into, ControllerStatus, SensorSample, SlipEstimate, TorqueCommand,
+    WheelSpeedCommand,
 };
 use wmr_ros2::keys::{
     bridge_topic_key, rmw_zenoh_key, EntityKind, LivelinessEntity, LivelinessTopic, RmwAttachment,
@@ -31,7 +32,7 @@ use zenoh::qos::{CongestionControl, Priority};
 use zenoh::{Session, Wait};
 
 use super::assemble::{self, SampleAssembler, SlipOdometry, TwistReference};
-use super::settings::{KeyFormat, Ros2Settings};
+use super::settings::{CommandInterface, KeyFormat, Ros2Settings};
 use crate::log_budget::LogBudget;
 use crate::robot::Outgoing;
 use crate::server::Robot;
@@ -119,6 +120,7 @@ struct Stepped {
 /// The ROS 2 outputs of one robot.
 pub struct RosOutputs {
     robot: String,
+    interface: CommandInterface,
     command: RosPublisher,
     diagnostics: RosPublisher,
     slip: RosPublisher,
@@ -139,6 +141,7 @@ impl RosOutputs {
     ) -> Result<Arc<Self>, String> {
         Ok(Arc::new(RosOutputs {
             robot: s.robot.clone(),
+            interface: s.command_interface,
             diagnostics: RosPublisher::declare::<DiagnosticArray>(
                 session,
                 s,
@@ -178,8 +181,18 @@ impl RosOutputs {
     /// included: a stop is zeros), the status as diagnostics, the slip estimate and the
     /// odometry corrected with it.
     pub fn publish(&self, out: &Outgoing<'_>) {
-        if let Some(cmd) = out.torque.and_then(|b| decode::<TorqueCommand>(b).ok()) {
-            self.command.put(assemble::command(&cmd).to_cdr());
+        // The loop's command: a torque command, or in velocity mode a wheel-speed command
+        // (the configuration makes the interface the controller's mode).
+        let array = out.torque.and_then(|b| match self.interface {
+            CommandInterface::Effort => decode::<TorqueCommand>(b)
+                .ok()
+                .map(|c| assemble::command(&c)),
+            CommandInterface::Velocity => decode::<WheelSpeedCommand>(b)
+                .ok()
+                .map(|c| assemble::wheel_speeds(&c)),
+        });
+        if let Some(a) = array {
+            self.command.put(a.to_cdr());
         }
         if let Some(st) = out.status.and_then(|b| decode::<ControllerStatus>(b).ok()) {
             self.diagnostics

@@ -24,8 +24,22 @@ pub enum KeyFormat {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum CommandInterface {
-    /// `effort_controllers/JointGroupEffortController`: wheel torques [N·m].
+    /// `effort_controllers/JointGroupEffortController`: wheel torques [N·m]
+    /// (`controller.mode = "torque"`).
     Effort,
+    /// `velocity_controllers/JointGroupVelocityController`: slip-compensated wheel speeds
+    /// [rad/s] (`controller.mode = "velocity"`), for a base with its own wheel-speed loop.
+    Velocity,
+}
+
+impl CommandInterface {
+    /// The controller output mode this interface takes.
+    pub fn output_mode(self) -> wmr_control::OutputMode {
+        match self {
+            CommandInterface::Effort => wmr_control::OutputMode::Torque,
+            CommandInterface::Velocity => wmr_control::OutputMode::Velocity,
+        }
+    }
 }
 
 /// `[ros2]` section.
@@ -65,7 +79,8 @@ pub struct Ros2Settings {
     pub cmd_vel_timeout_s: f64,
     /// The command interface the base's ros2_control controller takes.
     pub command_interface: CommandInterface,
-    /// `std_msgs/msg/Float64MultiArray` out: the command, `[left, right]`.
+    /// `std_msgs/msg/Float64MultiArray` out: the command, `[left, right]` (torques [N·m] or
+    /// wheel speeds [rad/s], by `command_interface`).
     pub command_topic: String,
     /// `std_msgs/msg/Float64MultiArray` out: the slip estimate `[î_l, î_r, v̂_lat]`
     /// (slip ratios [1], lateral speed [m/s]).
@@ -129,10 +144,19 @@ impl Ros2Settings {
         }
     }
 
-    /// Checks what serde cannot: names and ranges.
-    pub fn check(&self, robots: &[String]) -> Result<(), String> {
+    /// Checks what serde cannot: names, ranges, and that the command interface is the
+    /// controller's output `mode`.
+    pub fn check(&self, robots: &[String], mode: wmr_control::OutputMode) -> Result<(), String> {
         if !self.enabled {
             return Ok(());
+        }
+        if self.command_interface.output_mode() != mode {
+            return Err(format!(
+                "ros2.command_interface = {:?} needs controller.mode = \"{}\" (it is \"{}\")",
+                self.command_interface,
+                self.command_interface.output_mode().name(),
+                mode.name()
+            ));
         }
         if !robots.contains(&self.robot) {
             return Err(format!(
@@ -195,15 +219,27 @@ mod tests {
             enabled: true,
             ..Default::default()
         };
-        assert!(s.check(&["r1".into()]).is_ok());
-        assert!(s.check(&["r2".into()]).is_err());
+        let torque = wmr_control::OutputMode::Torque;
+        assert!(s.check(&["r1".into()], torque).is_ok());
+        assert!(s.check(&["r2".into()], torque).is_err());
+        assert!(
+            s.check(&["r1".into()], wmr_control::OutputMode::Velocity)
+                .is_err(),
+            "efforts from a controller in velocity mode"
+        );
+        s.command_interface = CommandInterface::Velocity;
+        assert!(s
+            .check(&["r1".into()], wmr_control::OutputMode::Velocity)
+            .is_ok());
         s.right_joint = s.left_joint.clone();
-        assert!(s.check(&["r1".into()]).is_err());
+        assert!(s
+            .check(&["r1".into()], wmr_control::OutputMode::Velocity)
+            .is_err());
         s = Ros2Settings {
             enabled: true,
             cmd_vel_topic: "cmd vel".into(),
             ..Default::default()
         };
-        assert!(s.check(&["r1".into()]).is_err());
+        assert!(s.check(&["r1".into()], torque).is_err());
     }
 }
