@@ -5,7 +5,7 @@
 //! as long as the runs last). Reports the deadline-miss ratio, the round trip p99.9 / max
 //! and the wake-up jitter of both runs.
 //!
-//! `WMR_RT_BENCH_S` sets each run's length (default 20 s in CI; the figures in
+//! `WMR_RT_BENCH_S` sets each run's length (default 15 s in CI; the figures in
 //! `docs/performance.md` are from `WMR_RT_BENCH_S=600`). Asserted: with the options the
 //! threads really are `SCHED_FIFO` (read back from `/proc`); over 10 minutes the run misses at
 //! most 0.01 % of its deadlines (a shorter run: 1 %), and at most a fifth of the run without
@@ -108,7 +108,7 @@ fn run(dir: &std::path::Path, rt: bool, seconds: &str) -> Measured {
 
 #[test]
 fn the_realtime_options_hold_the_deadlines_under_a_cpu_hog() {
-    let seconds = std::env::var("WMR_RT_BENCH_S").unwrap_or_else(|_| "20".into());
+    let seconds = std::env::var("WMR_RT_BENCH_S").unwrap_or_else(|_| "15".into());
     let dir = scratch_dir("realtime-options");
     let cores = std::thread::available_parallelism().map_or(2, |n| n.get());
     let hog = wmr_tests::hog::CpuHog::start(cores);

@@ -23,7 +23,9 @@ def test_every_shared_scenario_loads_or_is_refused_for_prescribed_slip(path: Pat
     try:
         spec = load_scenario(path)
     except ScenarioError as e:
-        assert "[plant.slip]" in str(e) and "floor" in str(e), e
+        refused_slip = "[plant.slip]" in str(e) and "floor" in str(e)
+        refused_base = "[plant.base]" in str(e) and "torque commands only" in str(e)
+        assert refused_slip or refused_base, e
         return
     assert spec.steps() > 0 and spec.floor.mu > 0
 

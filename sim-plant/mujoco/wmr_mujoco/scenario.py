@@ -140,7 +140,7 @@ class PlantSpec:
 
 _KNOWN = {"duration_s", "dt_s", "seed", "plant_substeps", "robot", "robot_file", "initial",
           "sensors", "actuator", "link", "wheels", "floor", "payload", "tyre", "disturbance",
-          "slip"}
+          "slip", "base"}
 
 
 def _sub(plant: dict[str, Any], name: str, keys: set[str]) -> dict[str, Any]:
@@ -276,6 +276,13 @@ def plant_spec(doc: dict[str, Any], name: str, base: Path) -> PlantSpec:
     unknown = set(plant) - _KNOWN
     if unknown:
         raise ScenarioError(f"[plant]: unknown keys {sorted(unknown)}")
+    base_kind = plant.get("base", {}).get("kind", "torque")
+    if base_kind != "torque":
+        # The Rust plant's velocity base (an inner wheel-speed PI loop, `sim-plant/src/base.rs`)
+        # has no MuJoCo counterpart: its motors take torque commands only.
+        raise ScenarioError(f"[plant.base] kind = {base_kind!r}: this plant's motors take torque "
+                            "commands only (a velocity base is in the Rust plant, wmr-plant "
+                            "--base velocity)")
     if plant.get("slip"):
         raise ScenarioError("[plant.slip] prescribes slip ratios; the MuJoCo plant refuses it: "
                             "slip must emerge from the floor ([plant.floor] friction patches)")
