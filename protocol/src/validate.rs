@@ -150,6 +150,19 @@ fn check(field: &'static str, value: f64, bound: f64) -> Result<(), ValidationEr
     Ok(())
 }
 
+/// A `WatchdogStop` or `ShutdownStop` must be in mode `SafeStop` (torque and wheel-speed
+/// commands alike).
+fn check_stop_mode(kind: CommandKind, mode: ControllerMode) -> Result<(), ValidationError> {
+    let stop = matches!(kind, CommandKind::WatchdogStop | CommandKind::ShutdownStop);
+    if stop && mode != ControllerMode::SafeStop {
+        return Err(ValidationError::Inconsistent {
+            field: "mode",
+            detail: "a watchdog or shutdown stop must be in mode SafeStop",
+        });
+    }
+    Ok(())
+}
+
 fn check_reserved(field: &'static str, value: u32, reserved: u32) -> Result<(), ValidationError> {
     match value & reserved {
         0 => Ok(()),
@@ -246,17 +259,7 @@ impl Limits {
             check_zero("tau_r", c.tau_r)?;
             check_zero("saturated", f64::from(c.saturated))?;
         }
-        let stop = matches!(
-            c.kind,
-            CommandKind::WatchdogStop | CommandKind::ShutdownStop
-        );
-        if stop && c.mode != ControllerMode::SafeStop {
-            return Err(ValidationError::Inconsistent {
-                field: "mode",
-                detail: "a watchdog or shutdown stop must be in mode SafeStop",
-            });
-        }
-        Ok(())
+        check_stop_mode(c.kind, c.mode)
     }
 
     /// Checks a wheel-speed command as a base with its own wheel-speed loop receives it, by
@@ -274,17 +277,7 @@ impl Limits {
             check_zero("omega_d_r", c.omega_d_r)?;
             check_zero("limited", f64::from(c.limited))?;
         }
-        let stop = matches!(
-            c.kind,
-            CommandKind::WatchdogStop | CommandKind::ShutdownStop
-        );
-        if stop && c.mode != ControllerMode::SafeStop {
-            return Err(ValidationError::Inconsistent {
-                field: "mode",
-                detail: "a watchdog or shutdown stop must be in mode SafeStop",
-            });
-        }
-        Ok(())
+        check_stop_mode(c.kind, c.mode)
     }
 
     /// Checks every field of a reference.

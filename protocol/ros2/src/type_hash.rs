@@ -454,19 +454,19 @@ pub fn hashable_json(type_name: &str) -> Option<String> {
     let top = description(type_name)?;
     // Referenced types, transitively, sorted by name, without the top type.
     let mut refs: Vec<&'static TypeDescription> = Vec::new();
-    let mut todo: Vec<&'static str> = top
+    let mut pending: Vec<&'static str> = top
         .fields
         .iter()
         .map(|f| f.nested_type_name)
         .filter(|n| !n.is_empty())
         .collect();
-    while let Some(name) = todo.pop() {
+    while let Some(name) = pending.pop() {
         if name == top.type_name || refs.iter().any(|r| r.type_name == name) {
             continue;
         }
         let d = description(name)?;
         refs.push(d);
-        todo.extend(
+        pending.extend(
             d.fields
                 .iter()
                 .map(|f| f.nested_type_name)
