@@ -131,8 +131,8 @@ fn velocity_mode_tracks_the_paper_circle_under_slip_far_better_than_open_loop() 
     let torque = across(name, Output::Torque);
     let open = across(name, Output::OpenLoop);
     let pos = |r: &Run| r.summary.traction.max_position;
-    // Measured (release, 2-core VM; identical in wmr-eval): velocity 8.71e-5 m, torque
-    // 9.65e-6 m, open loop 2.665 m.
+    // Measured (release, 2-core VM; identical in wmr-eval): velocity 1.59e-5 m, torque
+    // 9.65e-6 m (1.65x), open loop 2.665 m.
     eprintln!(
         "max position error: velocity {:.3e} m, torque {:.3e} m, open loop {:.3e} m",
         pos(&velocity),
@@ -140,13 +140,10 @@ fn velocity_mode_tracks_the_paper_circle_under_slip_far_better_than_open_loop() 
         pos(&open)
     );
     assert!(!velocity.summary.diverged && !torque.summary.diverged);
-    // The issue asked for velocity within 2x torque mode; measured it is 9x (the base's 40 Hz
-    // wheel-speed loop brakes the wheel at its 3 N·m limit for the ~10 ms the slip estimate
-    // takes after each slip step; without slip it tracks to 4e-7 m). The bounds here are
-    // what holds, near the measured values; docs/control.md §17 says why.
-    assert!(pos(&velocity) < 1.2e-4, "velocity {:.3e} m", pos(&velocity));
+    assert!(pos(&velocity) < 4.0e-5, "velocity {:.3e} m", pos(&velocity));
+    // The issue's bound: velocity mode within 2x torque mode.
     assert!(
-        pos(&velocity) < 12.0 * pos(&torque),
+        pos(&velocity) < 2.0 * pos(&torque),
         "velocity {:.3e} m, torque {:.3e} m",
         pos(&velocity),
         pos(&torque)

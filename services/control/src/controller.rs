@@ -560,7 +560,9 @@ impl Controller {
 
         if cfg.mode == OutputMode::Velocity {
             // The base closes the wheel-speed loop: no dynamic loop, no torque.
-            let i_comp = self.slip_lp.step(cfg.velocity.slip_tau_s, i_inst, dt);
+            let i_comp =
+                self.slip_lp
+                    .step(cfg.velocity.slip_tau_s, cfg.velocity.slip_jump, i_inst, dt);
             let cmd = match cfg.velocity.law {
                 VelocityLaw::Compensated => {
                     velocity_output::compensate(&cfg.velocity, kin.eta_d, i_comp)

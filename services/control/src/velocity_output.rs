@@ -18,6 +18,14 @@
 //! slip step, the base's loop brakes the wheel meanwhile (measured max position error, 20 Hz
 //! loop: 3 ms 0.14 mm, 5 ms 0.13 mm, 10 ms 0.21 mm, 20 ms 0.52 mm).
 //!
+//! A slip *step* (a wheel onto a slippery floor: the paper's schedule) is a jump of the encoder
+//! speed under a ground speed that cannot jump, so î jumps; filtered, the compensation came
+//! late, and the base's loop braked the wheel at its torque limit for ~14 ms after every step
+//! (max position error 8.7e-5 m on `paper-circle-slip`, 9× torque mode's). So of a change
+//! larger than `slip_jump` δ (0.005) all but δ passes the filter in the same step; noise and
+//! the small-signal loop ω → î → ω_d stay filtered (1.6e-5 m, 1.65× torque mode's;
+//! docs/control.md §17).
+//!
 //! then |ω_d,k| ≤ ω_max and |ω̇_d,k| ≤ α_max. Why the caps: on ice ρ̂ → 0 (the wheel spins,
 //! the ground does not pass), 1/ρ̂ → ∞ and an uncapped command spins the wheel faster, which
 //! the observer reads as more slip, which asks for a faster wheel: a runaway that gains no
@@ -85,6 +93,10 @@ pub struct VelocityConfig {
     pub max_wheel_accel: f64,
     /// Time constant of the low-pass on the slip estimate the compensation uses [s] (0: none).
     pub slip_tau_s: f64,
+    /// Step δ [1] of the slip estimate that the low-pass lets through at once: of a change
+    /// larger than δ (a wheel onto a slippery floor) all but δ is taken in the same step, and
+    /// only the last δ is filtered (0: everything filtered).
+    pub slip_jump: f64,
 }
 
 impl Default for VelocityConfig {
@@ -93,8 +105,9 @@ impl Default for VelocityConfig {
             law: VelocityLaw::Compensated,
             max_compensation: 2.0,
             max_wheel_speed: 50.0,
-            max_wheel_accel: 500.0,
+            max_wheel_accel: 2000.0,
             slip_tau_s: 0.005,
+            slip_jump: 0.005,
         }
     }
 }
@@ -126,12 +139,19 @@ impl VelocityConfig {
                 self.slip_tau_s
             ));
         }
+        if !(self.slip_jump.is_finite() && (0.0..1.0).contains(&self.slip_jump)) {
+            return Err(format!(
+                "velocity.slip_jump must be finite and in [0, 1), got {}",
+                self.slip_jump
+            ));
+        }
         Ok(())
     }
 }
 
 /// First-order low-pass on the slip estimate î [1] the compensation uses, exact in the
-/// step's dt: î_f ← î_f + (1 − e^{−dt/τ}) (î − î_f); the first step takes î as is.
+/// step's dt, with a jump-through: with d = î − î_f and p = sgn(d) max(|d| − δ, 0) (the part
+/// of a step beyond δ), î_f ← î_f + p + (1 − e^{−dt/τ}) (d − p); the first step takes î as is.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct SlipFilter {
     state: Option<Vector2<f64>>,
@@ -139,12 +159,23 @@ pub struct SlipFilter {
 
 impl SlipFilter {
     /// The filtered estimate after `i_hat` over `dt` [s] with time constant `tau_s` [s]
-    /// (0: no filter).
-    pub fn step(&mut self, tau_s: f64, i_hat: Vector2<f64>, dt: f64) -> Vector2<f64> {
+    /// (0: no filter) and jump-through `jump` δ [1] (0: none).
+    pub fn step(&mut self, tau_s: f64, jump: f64, i_hat: Vector2<f64>, dt: f64) -> Vector2<f64> {
         let out = match self.state {
             Some(prev) if tau_s > 0.0 => {
                 let a = 1.0 - (-dt.max(0.0) / tau_s).exp();
-                prev + (i_hat - prev) * a
+                let mut out = prev;
+                for k in 0..2 {
+                    let d = i_hat[k] - prev[k];
+                    // All of a step beyond δ at once, the rest filtered.
+                    let through = if jump > 0.0 && d.abs() > jump {
+                        d - jump * d.signum()
+                    } else {
+                        0.0
+                    };
+                    out[k] = prev[k] + through + (d - through) * a;
+                }
+                out
             }
             _ => i_hat,
         };
@@ -345,7 +376,10 @@ mod tests {
 
     #[test]
     fn the_rate_limit_starts_from_the_wheels_and_bounds_each_step() {
-        let c = cfg(); // 500 rad/s²: 0.5 rad/s per 1 ms step
+        let c = VelocityConfig {
+            max_wheel_accel: 500.0, // 0.5 rad/s per 1 ms step
+            ..cfg()
+        };
         let mut rl = RateLimiter::new();
         let target = WheelSpeeds {
             omega_d: Vector2::new(20.0, 10.0),
@@ -369,18 +403,33 @@ mod tests {
     fn the_slip_filter_is_a_first_order_lag() {
         let mut f = SlipFilter::default();
         let one = Vector2::new(0.3, 0.0);
-        assert_eq!(f.step(0.005, one, 1e-3), one, "first step as is");
+        assert_eq!(f.step(0.005, 0.0, one, 1e-3), one, "first step as is");
         let mut f = SlipFilter::default();
-        f.step(0.005, Vector2::zeros(), 1e-3);
+        f.step(0.005, 0.0, Vector2::zeros(), 1e-3);
         let mut v = Vector2::zeros();
         for _ in 0..5 {
-            v = f.step(0.005, one, 1e-3);
+            v = f.step(0.005, 0.0, one, 1e-3);
         }
         // One time constant: 1 − 1/e of the step.
         assert!((v.x - 0.3 * (1.0 - (-1.0f64).exp())).abs() < 1e-12, "{v}");
         let mut g = SlipFilter::default();
-        g.step(0.0, Vector2::zeros(), 1e-3);
-        assert_eq!(g.step(0.0, one, 1e-3), one, "τ = 0: no filter");
+        g.step(0.0, 0.0, Vector2::zeros(), 1e-3);
+        assert_eq!(g.step(0.0, 0.0, one, 1e-3), one, "τ = 0: no filter");
+    }
+
+    #[test]
+    fn a_slip_step_passes_the_filter_at_once_but_for_the_jump_threshold() {
+        let a = 1.0 - (-0.2f64).exp(); // dt/τ = 1 ms / 5 ms
+        let mut f = SlipFilter::default();
+        f.step(0.005, 0.005, Vector2::zeros(), 1e-3);
+        // A step of 0.3 (left) and −0.2 (right): all but δ = 0.005 at once, δ filtered.
+        let v = f.step(0.005, 0.005, Vector2::new(0.3, -0.2), 1e-3);
+        assert!((v.x - (0.295 + 0.005 * a)).abs() < 1e-12, "{v}");
+        assert!((v.y - (-0.195 - 0.005 * a)).abs() < 1e-12, "{v}");
+        // A change within δ (noise) is only filtered.
+        let w = f.step(0.005, 0.005, v + Vector2::new(0.004, -0.004), 1e-3);
+        assert!((w.x - (v.x + 0.004 * a)).abs() < 1e-12, "{w}");
+        assert!((w.y - (v.y - 0.004 * a)).abs() < 1e-12, "{w}");
     }
 
     #[test]
@@ -389,6 +438,14 @@ mod tests {
         for bad in [
             VelocityConfig {
                 max_compensation: 0.9,
+                ..cfg()
+            },
+            VelocityConfig {
+                slip_jump: -0.1,
+                ..cfg()
+            },
+            VelocityConfig {
+                slip_jump: f64::NAN,
                 ..cfg()
             },
             VelocityConfig {
