@@ -39,13 +39,11 @@ from wmr_dashboard import cli, figures
 from wmr_dashboard.screenshot import screenshot
 from wmr_dashboard.rerun_log import REFERENCE_COLOR
 
-# Opt-in until a lost stretch of a run is understood: the CI dry run of 2026-12-15 recorded the
-# second run (fwnn) only up to t = 10.27 s of 20 s (every series of that run), on an otherwise
-# idle machine; the helper's runs had passed. Run it with WMR_DEMO_TEST=1.
-pytestmark = pytest.mark.skipif(
-    os.environ.get("WMR_DEMO_TEST") != "1",
-    reason="opt-in (WMR_DEMO_TEST=1): a run's recording was cut short once, under investigation",
-)
+# The CI dry run of 2026-12-15 once recorded the second run (fwnn) only up to t = 10.27 s of
+# 20 s (every series of that run). The likely cause, a dashboard whose Python callback held
+# Zenoh's receive thread (GIL) until the publishers' links congested and Zenoh closed the
+# dashboard's link, is removed (subscriber.py: ring channels, no callbacks); a cut shows here
+# as a run's series ending early, with the dashboard's stderr printed.
 from wmr_dashboard.viewer_check import MIN_COLUMNS, coverage, panel_report
 
 REPO = Path(__file__).resolve().parents[2]

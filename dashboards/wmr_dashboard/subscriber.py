@@ -1,6 +1,13 @@
 """The live loop: a Zenoh peer session feeding the batcher, drained into Rerun every few ms.
 
-Zenoh's thread only timestamps and queues each sample (`Inbox.push`); this module's loop
+Samples reach Python through a Zenoh ring channel (`RING_CAPACITY`), not a callback: a Python
+callback runs on Zenoh's receive thread and needs the GIL, so a dashboard busy logging held
+that thread, its TCP link filled, and the robots' publishers waited on it (a `Block` put waits
+up to 5 s, then Zenoh closes the link: the demo's recording once lost the last 10 s of a run
+so). With the channel, Zenoh's thread never waits on Python; a dashboard that falls hopelessly
+behind loses the oldest samples in the ring, which the sequence tracker reports as never
+arrived. One puller thread per subscriber takes samples off the ring, timestamps and queues
+them (`Inbox.push`); this module's loop
 decodes and logs in batches, sends the blueprint when a robot appears, notes the liveliness
 changes of the controller and the planner as events, and stops on SIGINT/SIGTERM, after
 `duration_s`, or when the robots have been silent for `idle_exit_s` after sending something.
@@ -41,6 +48,7 @@ from .rerun_log import RobotLogger
 
 DEFAULT_CONNECT = "tcp/127.0.0.1:7447"
 QUIET_S = 0.3  # no sample for this long [s]: a run's samples have all arrived
+RING_CAPACITY = 1 << 18  # samples buffered between Zenoh and the puller threads (~8 s of a lockstep run)
 STOP_WAIT_S = 5.0  # at most this long [s] waiting for quiet when stopping
 # Connect / reconnect retry of the default config [ms].
 RECONNECT = {"period_init_ms": 10, "period_max_ms": 50, "period_increase_factor": 1.5}
@@ -97,7 +105,15 @@ class LiveDashboard:
     def stop(self, *_args) -> None:
         self._stop.set()
 
-    # Zenoh threads ----------------------------------------------------------------------
+    # Zenoh and puller threads -----------------------------------------------------------
+    def _pull(self, sub) -> None:
+        """Takes samples off a subscriber's ring channel until it is undeclared (a thread)."""
+        try:
+            for sample in sub:
+                self._on_sample(sample)
+        except Exception as e:  # the channel closed under us: the session is closing
+            print(f"wmr-dashboard: subscriber ended: {e}", file=sys.stderr, flush=True)
+
     def _on_sample(self, sample: zenoh.Sample) -> None:
         key = str(sample.key_expr)
         now = time.monotonic_ns()
@@ -208,9 +224,16 @@ class LiveDashboard:
             signal.signal(sig, self.stop)
         session = zenoh.open(conf)
         try:
-            subs = [session.declare_subscriber(k, self._on_sample) for k in subs_keys]
-            subs += [session.liveliness().declare_subscriber(k, self._on_liveliness, history=True)
-                     for k in live_keys]
+            data_subs = [session.declare_subscriber(k, zenoh.handlers.RingChannel(RING_CAPACITY))
+                         for k in subs_keys]
+            pullers = [threading.Thread(target=self._pull, args=(s,), daemon=True)
+                       for s in data_subs]
+            for t in pullers:
+                t.start()
+            # Liveliness changes are rare: a callback is fine there.
+            subs = data_subs + [
+                session.liveliness().declare_subscriber(k, self._on_liveliness, history=True)
+                for k in live_keys]
             if self.opts.robots:
                 self._blueprint()
             if self.opts.runs_stdin:
@@ -234,6 +257,8 @@ class LiveDashboard:
                 time.sleep(0.02)
             for s in subs:
                 s.undeclare()
+            for t in pullers:
+                t.join(timeout=2.0)
         finally:
             session.close()
         self._pump()
