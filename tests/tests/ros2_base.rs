@@ -17,6 +17,12 @@
 //! - on rmw_zenoh, the controller's node and its publishers and subscriptions are in the ROS
 //!   graph (liveliness tokens `@ros2_lv/0/<zid>/…`, with the types' RIHS01 hashes).
 //!
+//! And once as a base that takes wheel *velocities* (`--interface velocity`: a ros2_control
+//! `JointGroupVelocityController` over a motor driver with its own wheel-speed PI loop,
+//! written in the Python base from the description of ours): the controller in output mode
+//! `velocity` with `[ros2] command_interface = "velocity"` publishes slip-compensated wheel
+//! speeds on `wheel_velocity_controller/commands`; the run tracks as tightly.
+//!
 //! ```text
 //! cargo test --release -p wmr-tests --test ros2_base -- --nocapture
 //! ```
@@ -26,6 +32,7 @@ use std::time::Duration;
 
 use serde_json::Value;
 use wmr_loop::procs::workspace_root;
+use wmr_loop::Output;
 use wmr_tests::*;
 
 const SCENARIO: &str = "paper-circle-slip";
@@ -33,9 +40,36 @@ const KIND: &str = "fwnn-smo";
 /// Simulated seconds: both wheels' slip (right from 4 s, left from 6 s) is on from 6 s.
 const RUN_S: f64 = 10.0;
 
-fn run(key_format: &str) -> Value {
-    let dir = scratch_dir(&format!("ros2-{key_format}"));
+/// What the base takes: wheel efforts or wheel velocities.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Interface {
+    Effort,
+    Velocity,
+}
+
+impl Interface {
+    fn name(self) -> &'static str {
+        match self {
+            Interface::Effort => "effort",
+            Interface::Velocity => "velocity",
+        }
+    }
+
+    fn command_topic(self) -> &'static str {
+        match self {
+            Interface::Effort => "wheel_effort_controller/commands",
+            Interface::Velocity => "wheel_velocity_controller/commands",
+        }
+    }
+}
+
+fn run(key_format: &str, interface: Interface) -> Value {
+    let dir = scratch_dir(&format!("ros2-{key_format}-{}", interface.name()));
     let sc = Scenario::load(&scenario(SCENARIO)).expect("scenario");
+    let sc = match interface {
+        Interface::Effort => sc,
+        Interface::Velocity => sc.with_output(Output::Velocity).expect("velocity output"),
+    };
     // A lockstep base is not a real-time one: its samples' arrival times say nothing of a
     // backlog (max_sample_age_s off), and it may pause longer than 5 ms (a 100-period
     // watchdog). A `Float64MultiArray` carries no stamp, so a watchdog stop that comes while
@@ -49,7 +83,10 @@ fn run(key_format: &str) -> Value {
     );
     let mut text = std::fs::read_to_string(&config).expect("config");
     text.push_str(&format!(
-        "\n[ros2]\nenabled = true\nrobot = \"r1\"\nkey_format = \"{key_format}\"\n"
+        "\n[ros2]\nenabled = true\nrobot = \"r1\"\nkey_format = \"{key_format}\"\n\
+         command_interface = \"{}\"\ncommand_topic = \"{}\"\n",
+        interface.name(),
+        interface.command_topic()
     ));
     std::fs::write(&config, text).expect("write config");
     let endpoint = free_endpoint();
@@ -74,10 +111,11 @@ fn run(key_format: &str) -> Value {
             has("/MS/%/%/wmr_controller/%joint_states/sensor_msgs::msg::dds_::JointState_/RIHS01_a13ee3a330e346c9d87b5aa18d24e11690752bd33a0350f11c5882bc9179260e/"),
             "{graph:?}"
         );
-        assert!(
-            has("/MP/%/%/wmr_controller/%wheel_effort_controller%commands/std_msgs::msg::dds_::Float64MultiArray_/"),
-            "{graph:?}"
+        let command = format!(
+            "/MP/%/%/wmr_controller/%{}/std_msgs::msg::dds_::Float64MultiArray_/",
+            interface.command_topic().replace('/', "%")
         );
+        assert!(has(&command), "{command} in {graph:?}");
     } else {
         assert!(graph.is_empty(), "{graph:?}");
     }
@@ -100,6 +138,8 @@ fn run(key_format: &str) -> Value {
                 key_format,
                 "--duration-s",
                 &dur,
+                "--interface",
+                interface.name(),
                 "--json",
             ])
             .stdout(Stdio::piped())
@@ -122,8 +162,8 @@ fn run(key_format: &str) -> Value {
     summary
 }
 
-fn check(key_format: &str) {
-    let s = run(key_format);
+fn check(key_format: &str, interface: Interface) -> Value {
+    let s = run(key_format, interface);
     let steps = num(&s, "steps");
     assert_eq!(steps, RUN_S * 1000.0);
     assert_eq!(
@@ -183,18 +223,34 @@ fn check(key_format: &str) {
         "{key_format}: slip-corrected odometry {corrected} m vs encoder-only {raw} m"
     );
     println!(
-        "ros2 base over {key_format}: max position error {err:.2e} m, {:.0} steps/s, {} retransmits; odometry drift corrected {corrected:.3} m vs encoder-only {raw:.3} m",
+        "ros2 {} base over {key_format}: max position error {err:.2e} m, {:.0} steps/s, {} retransmits; odometry drift corrected {corrected:.3} m vs encoder-only {raw:.3} m; max |command| {:.2}",
+        interface.name(),
         num(&s, "steps_per_s"),
-        num(&s, "retransmits")
+        num(&s, "retransmits"),
+        num(&s, "max_abs_wheel_speed_command"),
     );
+    s
 }
 
 #[test]
 fn a_ros2_base_on_rmw_zenoh_keys_tracks_the_circle_with_slip() {
-    check("rmw_zenoh");
+    check("rmw_zenoh", Interface::Effort);
 }
 
 #[test]
 fn a_ros2_base_on_zenoh_bridge_ros2dds_keys_tracks_the_circle_with_slip() {
-    check("bridge");
+    check("bridge", Interface::Effort);
+}
+
+#[test]
+fn a_ros2_velocity_base_tracks_the_circle_with_slip_from_compensated_wheel_speeds() {
+    let s = check("rmw_zenoh", Interface::Velocity);
+    // Wheel speeds, not torques: the left wheel under 30 % slip is asked for about
+    // 17/(1 − 0.3) = 24.3 rad/s, far from any torque; the base's loop stays within its limit.
+    // Measured 1.59e-5 m, as the project's own velocity base (tests/tests/velocity_mode.rs).
+    let err = num(&s, "max_position_error_m");
+    assert!(err < 5e-5, "velocity base: max position error {err} m");
+    let cmd = num(&s, "max_abs_wheel_speed_command");
+    assert!((20.0..40.0).contains(&cmd), "max |ω_d| {cmd} rad/s");
+    assert!(num(&s, "max_abs_torque") <= 3.0 + 1e-9);
 }

@@ -1,13 +1,17 @@
 """`wmr-ros2-base`: the simulated robot as a ROS 2 base on Zenoh, in lockstep with a controller.
 
     python -m wmr_ros2_base --scenario sim-plant/scenarios/paper-circle-slip.toml \\
-        --zenoh-connect tcp/127.0.0.1:7447 [--key-format rmw_zenoh|bridge] [--json]
+        --zenoh-connect tcp/127.0.0.1:7447 [--key-format rmw_zenoh|bridge]
+        [--interface effort|velocity] [--json]
 
 Per period k (t = k·dt on the robot's clock, every header stamped t): `cmd_vel`
 (`geometry_msgs/TwistStamped`, the scenario's reference twist), `imu` (`sensor_msgs/Imu`),
 `odom` (`nav_msgs/Odometry`: the true pose, as a perfect localisation) and `joint_states`
 (`sensor_msgs/JointState`: encoder speeds, last applied efforts); then it waits for the
-`std_msgs/Float64MultiArray` on `wheel_effort_controller/commands` ([τ_l, τ_r] N·m), sending
+`std_msgs/Float64MultiArray` on `wheel_effort_controller/commands` ([τ_l, τ_r] N·m; with
+`--interface velocity`, on `wheel_velocity_controller/commands`: [ω_l, ω_r] rad/s, which the
+base's own wheel-speed PI loop tracks at `--base-loop-hz`, as a ros2_control
+`JointGroupVelocityController` over a motor driver would), sending
 the period's messages again every `--retry-ms` while none comes, applies it and steps. It
 also decodes every slip estimate, corrected odometry and diagnostics (status) message the
 controller publishes. Prints a
@@ -28,7 +32,7 @@ from pathlib import Path
 
 import zenoh
 
-from .robot import Robot, Segment
+from .robot import Robot, Segment, SpeedLoop
 from .ros import Ros, attachment
 
 JOINTS = ["left_wheel_joint", "right_wheel_joint"]
@@ -38,7 +42,10 @@ TOPICS = {
     "odom": "nav_msgs/msg/Odometry",
     "joint_states": "sensor_msgs/msg/JointState",
 }
-COMMAND = ("wheel_effort_controller/commands", "std_msgs/msg/Float64MultiArray")
+COMMAND_TYPE = "std_msgs/msg/Float64MultiArray"
+COMMAND_TOPIC = {"effort": "wheel_effort_controller/commands",
+                 "velocity": "wheel_velocity_controller/commands"}
+MAX_WHEEL_SPEED = 1000.0  # a velocity command beyond this [rad/s] is refused as nonsense
 SLIP = ("wmr/slip", "std_msgs/msg/Float64MultiArray")
 CORRECTED_ODOM = ("wmr/odom", "nav_msgs/msg/Odometry")
 DIAGNOSTICS = ("diagnostics", "diagnostic_msgs/msg/DiagnosticArray")
@@ -72,13 +79,25 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--duration-s", type=float)
     ap.add_argument("--retry-ms", type=float, default=20.0)
     ap.add_argument("--timeout-s", type=float, default=10.0)
+    ap.add_argument("--interface", choices=["effort", "velocity"], default="effort",
+                    help="what the base takes: wheel efforts [N·m] or wheel velocities [rad/s]")
+    ap.add_argument("--command-topic", help="default: wheel_{effort,velocity}_controller/commands")
+    ap.add_argument("--base-bandwidth-hz", type=float, default=40.0)
+    ap.add_argument("--base-torque-limit", type=float, default=3.0)
+    ap.add_argument("--base-loop-hz", type=float, default=10_000.0)
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
+    COMMAND = (args.command_topic or COMMAND_TOPIC[args.interface], COMMAND_TYPE)
 
     sc = load(args.scenario)
     dt, duration = sc["dt"], args.duration_s or sc["duration"]
     ini, ref = sc["initial"], sc["path"]
     robot = Robot.at(ini["x"], ini["y"], ini["theta"], ini["v"], ini["w"], slip=sc["slip"])
+    speed_loop = None
+    if args.interface == "velocity":
+        speed_loop = SpeedLoop(robot.p, args.base_bandwidth_hz, args.base_torque_limit)
+        speed_loop.preload(robot)
+    substeps = max(1, round(args.base_loop_hz * dt))
     ros = Ros()
 
     conf = zenoh.Config()
@@ -135,7 +154,7 @@ def main(argv: list[str] | None = None) -> int:
 
     steps = int(round(duration / dt))
     tau = (0.0, 0.0)
-    max_err = max_err_eval = max_tau = 0.0
+    max_err = max_err_eval = max_tau = max_cmd = 0.0
     retransmits = 0
     raw = [robot.x, robot.y, robot.theta]  # encoder-only odometry, for comparison
     p = robot.p
@@ -171,16 +190,26 @@ def main(argv: list[str] | None = None) -> int:
                 for topic, payload in frames:
                     put(topic, payload)
         if len(data) != 2 or not all(math.isfinite(v) for v in data):
-            print(f"wmr-ros2-base: command {data} is not two finite torques", file=sys.stderr)
+            print(f"wmr-ros2-base: command {data} is not two finite {args.interface}s",
+                  file=sys.stderr)
             return 1
-        tau = (data[0], data[1])
-        max_tau = max(max_tau, abs(tau[0]), abs(tau[1]))
+        if speed_loop is not None:
+            if max(abs(data[0]), abs(data[1])) > MAX_WHEEL_SPEED:
+                print(f"wmr-ros2-base: velocity command {data} beyond ±{MAX_WHEEL_SPEED} rad/s",
+                      file=sys.stderr)
+                return 1
+            max_cmd = max(max_cmd, abs(data[0]), abs(data[1]))
         # Encoder-only odometry (what a base without slip estimates would report).
         v_raw, w_raw = p.r * (om_l + om_r) / 2, p.r * (om_r - om_l) / (2 * p.b)
         mid = raw[2] + w_raw * dt / 2
         raw = [raw[0] + v_raw * dt * math.cos(mid), raw[1] + v_raw * dt * math.sin(mid),
                raw[2] + w_raw * dt]
-        robot.step(tau, dt)
+        if speed_loop is None:
+            tau = (data[0], data[1])
+            robot.step(tau, dt)
+        else:
+            tau = speed_loop.step(robot, (data[0], data[1]), dt, substeps)
+        max_tau = max(max_tau, abs(tau[0]), abs(tau[1]))
         tr = robot.t
         th = ref["theta0"] + ref["w"] * tr
         rho = ref["v"] / ref["w"]
@@ -199,7 +228,8 @@ def main(argv: list[str] | None = None) -> int:
         "scenario": sc["name"], "key_format": args.key_format, "steps": steps,
         "wall_s": wall, "steps_per_s": steps / wall, "retransmits": retransmits,
         "max_position_error_m": max_err, "max_position_error_eval_m": max_err_eval,
-        "max_abs_torque": max_tau, "final_pose": [robot.x, robot.y, robot.theta],
+        "interface": args.interface, "max_abs_torque": max_tau,
+        "max_abs_wheel_speed_command": max_cmd, "final_pose": [robot.x, robot.y, robot.theta],
         "encoder_odometry_error_m": math.hypot(raw[0] - robot.x, raw[1] - robot.y),
         "corrected_odometry_error_m": corrected_err,
         "diagnostic_levels": {str(k): v for k, v in sorted(levels.items())}, **counts,

@@ -1,4 +1,5 @@
-"""The paper's differential-drive robot in wheel space, with scheduled slip (pure Python).
+"""The paper's differential-drive robot in wheel space, with scheduled slip (pure Python), and
+the wheel-speed loop of a base that takes wheel velocities (`SpeedLoop`).
 
 State [x, y, θ, η_l, η_r] with η_k = (1 − i_k) ω_k the ground-referred wheel speed [rad/s] and
 ω_k the encoder speed; M̄ η̇ + C̄ η + τ_d = τ with M̄ = [[M1, M2], [M2, M1]],
@@ -114,3 +115,58 @@ class Robot:
         s = [a + dt / 6 * (b + 2 * c + 2 * d + e) for a, b, c, d, e in zip(s0, k1, k2, k3, k4)]
         self.x, self.y, self.theta, self.eta[0], self.eta[1] = s
         self.t = t + dt
+
+
+@dataclass
+class SpeedLoop:
+    """A motor driver's wheel-speed PI loop (a base under ros2_control's
+    `JointGroupVelocityController`): per sub-step, on the encoder speed ω [rad/s],
+    e = ω_d − ω, τ = clamp(K_p e + I, ±τ_max), I ← I + K_i e h unless saturated in the direction
+    of e, with K_p = J ω_b, K_i = J ω_b²/4 (ω_b = 2π `bandwidth_hz`, J = M̄₁₁): the law of the
+    project's simulated velocity base (`sim-plant/src/base.rs`), written again here from its
+    description."""
+
+    p: Params
+    bandwidth_hz: float = 40.0
+    torque_limit: float = 3.0
+    integral: list[float] = field(default_factory=lambda: [0.0, 0.0])
+
+    def gains(self) -> tuple[float, float]:
+        j = self.p.m1_m2[0]
+        wb = 2 * math.pi * self.bandwidth_hz
+        return j * wb, j * wb * wb / 4
+
+    def torque(self, omega_d: tuple[float, float], omega: tuple[float, float],
+               h: float) -> tuple[float, float]:
+        kp, ki = self.gains()
+        out = []
+        for k in range(2):
+            e = omega_d[k] - omega[k]
+            raw = kp * e + self.integral[k]
+            tau = max(-self.torque_limit, min(self.torque_limit, raw))
+            if not (raw != tau and raw * e > 0):
+                self.integral[k] = max(-self.torque_limit,
+                                       min(self.torque_limit, self.integral[k] + ki * e * h))
+            out.append(tau)
+        return out[0], out[1]
+
+    def preload(self, robot: Robot) -> None:
+        """Integrator at the torque that keeps the robot rolling as it is (C̄ η + τ_d), as a
+        driver that has been holding its speed before the run."""
+        p, (el, er) = robot.p, robot.eta
+        td = (0.1 * math.sin(robot.t), 0.1 * math.cos(robot.t)) if robot.disturbance else (0, 0)
+        tau = (td[0] - p.c * robot.w * er, td[1] + p.c * robot.w * el)
+        self.integral = [max(-self.torque_limit, min(self.torque_limit, v)) for v in tau]
+
+    def step(self, robot: Robot, omega_d: tuple[float, float], dt: float,
+             substeps: int) -> tuple[float, float]:
+        """Runs the loop over one period `dt` [s] in `substeps` sub-steps (torque held over
+        each, the robot stepped by RK4); returns the period's mean torque [N·m]."""
+        h = dt / substeps
+        acc = [0.0, 0.0]
+        for _ in range(substeps):
+            tau = self.torque(omega_d, robot.encoders(), h)
+            robot.step(tau, h)
+            acc[0] += tau[0] / substeps
+            acc[1] += tau[1] / substeps
+        return acc[0], acc[1]
