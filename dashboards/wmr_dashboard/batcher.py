@@ -23,6 +23,7 @@ LEAF_KIND = {
     "sensors": "SensorSample",
     "reference": "ReferenceSample",
     "torque": "TorqueCommand",
+    "wheel_speed": "WheelSpeedCommand",
     "slip": "SlipEstimate",
     "status": "ControllerStatus",
     "truth": "PlantTruth",

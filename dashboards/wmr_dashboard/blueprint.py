@@ -29,6 +29,8 @@ def _details(r: str) -> list:
         rrb.TimeSeriesView(name="FWNN output û [N·m]", origin=f"{r}/fwnn"),
         rrb.TimeSeriesView(name="loop timing [µs]", origin=f"{r}/loop"),
         rrb.TimeSeriesView(name="friction μ under the wheels [1]", origin=f"{r}/friction"),
+        rrb.TimeSeriesView(name="wheel speed set-points ω_d [rad/s] (velocity mode)",
+                           origin=f"{r}/wheel_speed"),
     ]
 
 
@@ -41,11 +43,11 @@ def robot_layout(robot: str) -> rrb.Container:
         rrb.TimeSeriesView(name="wheel torques τ_l, τ_r [N·m]", origin=f"{r}/torque"),
         rrb.TimeSeriesView(name="slip ratio: true vs estimated [1]", origin=f"{r}/slip"),
     )
-    speed, turn, fwnn, loop, friction = _details(r)
+    speed, turn, fwnn, loop, friction, wheel_speed = _details(r)
     right = rrb.Vertical(
         speed, turn,
         rrb.TimeSeriesView(name="lateral slip v_lat: true vs estimated [m/s]", origin=f"{r}/lateral"),
-        rrb.Tabs(fwnn, loop, friction),
+        rrb.Tabs(fwnn, loop, friction, wheel_speed),
         rrb.TextLogView(name="events", origin=f"{r}/events"),
         row_shares=[2, 2, 2, 2, 1.5],
     )

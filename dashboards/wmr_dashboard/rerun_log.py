@@ -12,13 +12,14 @@ clock starting at 0) has the same layout under `/<r>/<NAME>/`, so no series hold
 | `/<r>/errors/{x_e,y_e,theta_e}`         | Scalars        | truth vs reference, per sample|
 | `/<r>/torque/{tau_l,tau_r}`             | Scalars        | TorqueCommand of kind Answer (one per step) |
 | `/<r>/torque/{stop_watchdog,stop_shutdown,refused}` | Scalars, points | TorqueCommand of kind WatchdogStop / ShutdownStop / Refused (zero torque) |
+| `/<r>/wheel_speed/{omega_d_l,omega_d_r}`, `/<r>/wheel_speed/stop` | Scalars, points | WheelSpeedCommand (output mode `velocity`): set-points of kind Answer; stops (zero wheel speed) as markers; caps as events |
 | `/<r>/slip/{i_l,i_r}` true, `{i_hat_l,i_hat_r}` estimated | Scalars | PlantTruth, SlipEstimate (longitudinal slip ratio [1]) |
 | `/<r>/lateral/{v_lat,v_lat_hat}`        | Scalars        | PlantTruth, SlipEstimate (lateral side-slip speed [m/s]) |
 | `/<r>/friction/{mu_l,mu_r}`, `/<r>/floor/map/friction` | Scalars, Points2D | PlantTruth (μ under each wheel; the path shaded by μ, when the plant models it) |
 | `/<r>/speed/{v,v_r}`, `/<r>/turn/{w,w_r}`| Scalars       | truth, reference              |
 | `/<r>/fwnn/{u_hat_l,u_hat_r}`           | Scalars        | ControllerStatus              |
 | `/<r>/status/{x_e,y_e,theta_e,s_l,s_r}` | Scalars        | ControllerStatus (controller's view) |
-| `/<r>/loop/round_trip_us`               | Scalars        | sensor -> torque, as seen here [µs] |
+| `/<r>/loop/round_trip_us`               | Scalars        | sensor -> torque (or wheel-speed command), as seen here [µs] |
 | `/<r>/loop/compute_us`                  | Scalars        | ControllerStatus.compute_ns [µs] |
 | `/<r>/events`                           | TextLog        | mode changes, stops (watchdog vs commanded), refusals, traction-limited wheels, repeated samples, liveliness, rejected payloads, lost samples |
 
@@ -91,7 +92,10 @@ SERIES_STYLE = {
     "status/theta_e": ("θ_e (controller) [rad]", (44, 160, 44)),
     "status/s_l": ("s_l [rad/s]", (148, 103, 189)),
     "status/s_r": ("s_r [rad/s]", (140, 86, 75)),
-    "loop/round_trip_us": ("sensor→torque round trip [µs]", (214, 39, 40)),
+    "wheel_speed/omega_d_l": ("ω_d,l commanded [rad/s]", (31, 119, 180)),
+    "wheel_speed/omega_d_r": ("ω_d,r commanded [rad/s]", (255, 127, 14)),
+    "wheel_speed/stop": ("stop: zero wheel speed", (214, 39, 40)),
+    "loop/round_trip_us": ("sensor→command round trip [µs]", (214, 39, 40)),
     "loop/compute_us": ("controller step [µs]", (148, 103, 189)),
 }
 REFERENCE_COLOR = (150, 150, 150)
@@ -114,7 +118,9 @@ STOP_SERIES = {
     CommandKind.Refused: ("torque/refused", "sample seq {seq} refused by the controller: zero torque", "WARN"),
 }
 # Series drawn as markers (sparse events) rather than lines.
-POINT_SERIES = {leaf for leaf, _, _ in STOP_SERIES.values()}
+POINT_SERIES = {leaf for leaf, _, _ in STOP_SERIES.values()} | {"wheel_speed/stop"}
+# WheelSpeedCommand `limited` bits (protocol `wheel_speed_limit`): a cap changed the wheel's ω_d.
+WHEEL_LIMIT_BITS = {"left": 1 << 0, "right": 1 << 1}
 # A truth or reference still unpaired this many steps behind the newest pair lost its partner.
 PAIR_WINDOW = 1000
 # A re-sent reference (the planner's window, up to its horizon) repeats one of the last this
@@ -159,6 +165,7 @@ class RobotLogger:
         self.rec, self.robot, self.run = rec, robot, run
         self.root = f"/{robot}" if run is None else f"/{robot}/{run}"
         self.friction_trail: list[tuple[float, float, float]] = []  # (x, y, μ), every 20th step
+        self._capped: dict[str, bool] = {}  # wheel -> its wheel-speed command is capped
         self._traction: dict[str, dict] = {}  # wheel -> the traction-limited episode going on
         self._status_t_ns = -1  # t_ns of the newest status in the series
         self._watchdog_seq: int | None = None  # seq of a watchdog stop not yet followed by an Answer
@@ -223,6 +230,7 @@ class RobotLogger:
         self._references(batch.of("ReferenceSample"))
         self._truth(batch.of("PlantTruth"))
         self._torques(batch.of("TorqueCommand"))
+        self._wheel_speeds(batch.of("WheelSpeedCommand"))
         self._slip(batch.of("SlipEstimate"))
         self._status(batch.of("ControllerStatus"))
         for err, n in batch.rejected.items():
@@ -430,6 +438,45 @@ class RobotLogger:
                 was = "start" if self.torque_mode is None else self.torque_mode.name
                 self.event(m.t_ns, f"torque mode {was} → {m.mode.name} (seq {m.seq})", level)
                 self.torque_mode = m.mode
+        self.scalars("loop/round_trip_us", rtt_t, rtt)
+
+    def _wheel_speeds(self, items) -> None:
+        """Output mode `velocity`: the wheel-speed set-points, their stops, the caps' episodes
+        and the sensor→command round trip (as for torques)."""
+        if not items:
+            return
+        answers, stops = [], []
+        for arrival, m in items:
+            if not m.kind.is_answer:
+                stops.append(m)
+                continue
+            key = (m.seq, m.t_ns)
+            if key == self._answer_key:  # the controller's repeat for a re-sent sample
+                continue
+            self._answer_key = key
+            answers.append((arrival, m))
+        self.seqs.saw("wheel_speed", answers)
+        control = [m for _, m in answers]
+        t = [m.t_ns for m in control]
+        self.scalars("wheel_speed/omega_d_l", t, [m.omega_d_l for m in control])
+        self.scalars("wheel_speed/omega_d_r", t, [m.omega_d_r for m in control])
+        self.scalars("wheel_speed/stop", [m.t_ns for m in stops], [0.0 for _ in stops])
+        for m in stops:
+            self.event(m.t_ns, f"{m.kind.name}: zero wheel speed (after seq {m.seq})", "WARN")
+        for m in control:
+            for wheel, bit in WHEEL_LIMIT_BITS.items():
+                capped = bool(m.limited & bit)
+                if capped != self._capped.get(wheel, False):
+                    self._capped[wheel] = capped
+                    self.event(m.t_ns, f"{wheel} wheel speed {'capped' if capped else 'no longer capped'}"
+                               f" (seq {m.seq}): [controller.velocity] max_compensation, "
+                               "max_wheel_speed or max_wheel_accel", "WARN" if capped else "INFO")
+        rtt_t, rtt = [], []
+        for arrival, m in answers:
+            sent = self._sensor_arrival.pop(m.seq, None)
+            if sent is not None:
+                rtt_t.append(m.t_ns)
+                rtt.append((arrival - sent) / 1e3)
         self.scalars("loop/round_trip_us", rtt_t, rtt)
 
     def _slip(self, items) -> None:
