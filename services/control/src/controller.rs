@@ -563,6 +563,16 @@ impl Controller {
             let i_comp =
                 self.slip_lp
                     .step(cfg.velocity.slip_tau_s, cfg.velocity.slip_jump, i_inst, dt);
+            // Slip compensation only where slip is kinematic (traction control off: the paper's
+            // prescribed slip, which costs no force). On a tyre the slip is what the wheel
+            // speed makes, î = 1 − η̂/ω, and ω_d = η_d ω/η̂ feeds ω back with unit slope: on the
+            // dry-floor circle the braking inner wheel ran away into a skid (3.3 m off, against
+            // 4.9 mm uncompensated). There the traction window below takes its place.
+            let i_comp = if cfg.traction.enabled {
+                Vector2::zeros()
+            } else {
+                i_comp
+            };
             let cmd = match cfg.velocity.law {
                 VelocityLaw::Compensated => {
                     velocity_output::compensate(&cfg.velocity, kin.eta_d, i_comp)
@@ -571,14 +581,40 @@ impl Controller {
                     velocity_output::open_loop(&cfg.velocity, r_given.v_r, r_given.w_r, p.r, p.b)
                 }
             };
+            let mut cmd = cmd;
+            // Traction: the set-point inside the window the tyre's peak slip allows (as torque
+            // mode's traction control), and the reference slowed while both wheels are held
+            // there driving the same way with the robot behind (as in torque mode).
+            let held = if cfg.traction.enabled {
+                velocity_output::traction_window(
+                    &mut cmd,
+                    eta_ground,
+                    cfg.traction.peak_slip,
+                    cfg.traction.omega_margin,
+                )
+            } else {
+                0
+            };
             let cmd = self.rate.step(&cfg.velocity, cmd, st.omega, dt);
-            self.slow = false;
+            let both = velocity_output::LIMITED_LEFT | velocity_output::LIMITED_RIGHT;
+            self.slow = held == both && cmd.omega_d[0] * cmd.omega_d[1] > 0.0 && err_ctl.x_e > 0.0;
             for k in 0..2 {
-                let spin = if k == 0 {
-                    slip_flags::SPIN_LEFT
+                let (traction, spin, bit) = if k == 0 {
+                    (
+                        slip_flags::TRACTION_LEFT,
+                        slip_flags::SPIN_LEFT,
+                        velocity_output::LIMITED_LEFT,
+                    )
                 } else {
-                    slip_flags::SPIN_RIGHT
+                    (
+                        slip_flags::TRACTION_RIGHT,
+                        slip_flags::SPIN_RIGHT,
+                        velocity_output::LIMITED_RIGHT,
+                    )
                 };
+                if held & bit != 0 {
+                    flags |= traction;
+                }
                 if st.omega[k].abs() > 1.5 * eta_ground[k].abs() + 5.0 {
                     flags |= spin;
                 }

@@ -26,6 +26,12 @@
 //! the small-signal loop ω → î → ω_d stay filtered (1.6e-5 m, 1.65× torque mode's;
 //! docs/control.md §17).
 //!
+//! The compensation is for slip that costs no force (the paper's kinematic model, traction
+//! control off). On a tyre the measured slip is made by the wheel speed itself, and ω_d ∝ ω/η̂
+//! fed ω back with unit slope: a braking wheel was braked into a skid (the dry-floor circle
+//! 3.3 m off). With traction control on, the controller compensates nothing and holds each
+//! set-point in the tyre's peak-slip window instead ([`traction_window`]).
+//!
 //! then |ω_d,k| ≤ ω_max and |ω̇_d,k| ≤ α_max. Why the caps: on ice ρ̂ → 0 (the wheel spins,
 //! the ground does not pass), 1/ρ̂ → ∞ and an uncapped command spins the wheel faster, which
 //! the observer reads as more slip, which asks for a faster wheel: a runaway that gains no
@@ -182,6 +188,34 @@ impl SlipFilter {
         self.state = Some(out);
         out
     }
+}
+
+/// Traction in velocity mode (`controller.traction.enabled`): each set-point is held in the
+/// wheel-speed window that |slip| ≤ i_p allows at the wheel's ground-referred speed η̂_k
+/// (from the ground-speed and yaw-rate sensors, as torque mode's traction control:
+/// [`crate::traction::omega_window`]), ω_lo ≤ ω_d,k ≤ ω_hi, so that a wheel on ice is asked to
+/// turn at most (1/(1 − i_p)) η̂_k + m, where its tyre still gives its peak force, and not at the
+/// (1/(1 − î)) η_d the compensation would ask for a slip the floor cannot carry. Returns the
+/// wheels the window bound ([`LIMITED_LEFT`], [`LIMITED_RIGHT`]), which are also marked in
+/// `cmd.limited`. A prescribed slip that costs no force (the paper's scenarios) is
+/// compensated only with traction control off.
+pub fn traction_window(
+    cmd: &mut WheelSpeeds,
+    eta_ground: Vector2<f64>,
+    peak_slip: f64,
+    margin: f64,
+) -> u32 {
+    let mut bound = 0;
+    for k in 0..2 {
+        let (lo, hi) = crate::traction::omega_window(eta_ground[k], peak_slip, margin);
+        let w = cmd.omega_d[k];
+        if w.is_finite() && (w > hi || w < lo) {
+            cmd.omega_d[k] = w.clamp(lo, hi);
+            bound |= bit(k);
+        }
+    }
+    cmd.limited |= bound;
+    bound
 }
 
 /// Bit of a capped left wheel in [`WheelSpeeds::limited`] (the wire's `wheel_speed_limit`).
@@ -430,6 +464,29 @@ mod tests {
         let w = f.step(0.005, 0.005, v + Vector2::new(0.004, -0.004), 1e-3);
         assert!((w.x - (v.x + 0.004 * a)).abs() < 1e-12, "{w}");
         assert!((w.y - (v.y - 0.004 * a)).abs() < 1e-12, "{w}");
+    }
+
+    #[test]
+    fn the_traction_window_bounds_a_spinning_wheel_to_the_peak_slip() {
+        // Left wheel on ice: the ground passes at 10 rad/s, the compensation asks for 20.
+        let mut w = WheelSpeeds {
+            omega_d: Vector2::new(20.0, 10.2),
+            limited: 0,
+        };
+        let bound = traction_window(&mut w, Vector2::new(10.0, 10.0), 0.08, 0.5);
+        assert_eq!(bound, LIMITED_LEFT);
+        assert!((w.omega_d.x - (10.0 / 0.92 + 0.5)).abs() < 1e-12, "{w:?}");
+        assert_eq!(w.omega_d.y, 10.2, "inside the window: unchanged");
+        assert_eq!(w.limited, LIMITED_LEFT);
+        // Braking: a set-point far below the ground speed is raised to the window's floor.
+        let mut b = WheelSpeeds {
+            omega_d: Vector2::new(0.0, -20.0),
+            limited: 0,
+        };
+        let bound = traction_window(&mut b, Vector2::new(10.0, -10.0), 0.08, 0.5);
+        assert_eq!(bound, LIMITED_LEFT | LIMITED_RIGHT);
+        assert!((b.omega_d.x - (10.0 * 0.92 - 0.5)).abs() < 1e-12);
+        assert!((b.omega_d.y - (-10.0 / 0.92 - 0.5)).abs() < 1e-12);
     }
 
     #[test]
