@@ -226,3 +226,28 @@ fn a_wheel_on_ice_is_not_commanded_or_spun_beyond_the_cap() {
     );
     assert!(!run.summary.diverged);
 }
+
+/// On the tyre model the slip is what the wheel speed makes: with traction control on (the
+/// default) the velocity mode compensates nothing and holds its set-points in the peak-slip
+/// window (docs/control.md §17.5). Compensating the measured slip there ran the dry-floor
+/// circle 3.3 m off. One process (`run_closed_loop`): the law, not the wire, is under test.
+#[test]
+fn velocity_mode_tracks_on_tyre_floors_dry_and_wet() {
+    // Measured: dry-circle 4.95e-3 m, wet-patch-circle 3.26e-2 m (torque mode 2.77e-3,
+    // 1.68e-2 m).
+    for (name, bound) in [("dry-circle", 1.5e-2), ("wet-patch-circle", 8e-2)] {
+        let sc = Scenario::load(&scenario(name))
+            .unwrap()
+            .with_output(Output::Velocity)
+            .unwrap();
+        let cfg = sc.controller_config(ControllerKind::FwnnSmo);
+        assert!(cfg.traction.enabled, "{name}: traction control on");
+        let (s, _) = run_closed_loop(&sc, ControllerKind::FwnnSmo);
+        let pos = s.traction.max_position;
+        eprintln!("{name}: velocity mode max position error {pos:.3e} m");
+        assert!(
+            !s.diverged && pos < bound,
+            "{name}: {pos:.3e} m ≥ {bound:.0e} m"
+        );
+    }
+}
