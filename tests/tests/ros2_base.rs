@@ -6,7 +6,8 @@
 //! the controller runs its `[ros2]` profile and no planner (the reference is `cmd_vel`,
 //! integrated). Once on rmw_zenoh's keys (`0/joint_states/sensor_msgs::msg::dds_::JointState_/
 //! RIHS01_…`, with rmw_zenoh's attachment), once on zenoh-bridge-ros2dds' keys (the topic as
-//! the key). Both on the paper's circle with its slip schedule:
+//! the key), and once on Humble's rmw_zenoh keys (`TypeHashNotSupported` in place of the
+//! hash). All on the paper's circle with its slip schedule:
 //!
 //! - the run tracks: max position error ≤ 1e-2 m (the issue's bound; measured ~4e-5 m);
 //! - the status arrives as `diagnostic_msgs/DiagnosticArray`, level OK while tracking;
@@ -99,7 +100,12 @@ fn run(key_format: &str, interface: Interface) -> Value {
     // rmw_zenoh's graph: the controller's node, publishers and subscriptions are there for
     // `ros2 node list` / `ros2 topic info` (none for the bridge: it makes its own entities).
     let graph = rec.alive_keys("@ros2_lv/0/**");
-    if key_format == "rmw_zenoh" {
+    if key_format.starts_with("rmw_zenoh") {
+        let hash = if key_format == "rmw_zenoh_humble" {
+            "TypeHashNotSupported"
+        } else {
+            "RIHS01_a13ee3a330e346c9d87b5aa18d24e11690752bd33a0350f11c5882bc9179260e"
+        };
         assert_eq!(
             graph.len(),
             8,
@@ -107,10 +113,10 @@ fn run(key_format: &str, interface: Interface) -> Value {
         );
         let has = |needle: &str| graph.iter().any(|k| k.contains(needle));
         assert!(has("/NN/%/%/wmr_controller"), "{graph:?}");
-        assert!(
-            has("/MS/%/%/wmr_controller/%joint_states/sensor_msgs::msg::dds_::JointState_/RIHS01_a13ee3a330e346c9d87b5aa18d24e11690752bd33a0350f11c5882bc9179260e/"),
-            "{graph:?}"
+        let joint_states = format!(
+            "/MS/%/%/wmr_controller/%joint_states/sensor_msgs::msg::dds_::JointState_/{hash}/"
         );
+        assert!(has(&joint_states), "{joint_states} in {graph:?}");
         let command = format!(
             "/MP/%/%/wmr_controller/%{}/std_msgs::msg::dds_::Float64MultiArray_/",
             interface.command_topic().replace('/', "%")
@@ -235,6 +241,12 @@ fn check(key_format: &str, interface: Interface) -> Value {
 #[test]
 fn a_ros2_base_on_rmw_zenoh_keys_tracks_the_circle_with_slip() {
     check("rmw_zenoh", Interface::Effort);
+}
+
+/// Humble's rmw_zenoh: `TypeHashNotSupported` in place of the hash, in keys and tokens.
+#[test]
+fn a_ros2_base_on_humble_rmw_zenoh_keys_tracks_the_circle_with_slip() {
+    check("rmw_zenoh_humble", Interface::Effort);
 }
 
 #[test]

@@ -1,7 +1,7 @@
 """`wmr-ros2-base`: the simulated robot as a ROS 2 base on Zenoh, in lockstep with a controller.
 
     python -m wmr_ros2_base --scenario sim-plant/scenarios/paper-circle-slip.toml \\
-        --zenoh-connect tcp/127.0.0.1:7447 [--key-format rmw_zenoh|bridge]
+        --zenoh-connect tcp/127.0.0.1:7447 [--key-format rmw_zenoh|rmw_zenoh_humble|bridge]
         [--interface effort|velocity] [--json]
 
 Per period k (t = k·dt on the robot's clock, every header stamped t): `cmd_vel`
@@ -73,7 +73,8 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="wmr-ros2-base", description=__doc__.split("\n")[0])
     ap.add_argument("--scenario", type=Path, required=True)
     ap.add_argument("--zenoh-connect", action="append", default=[])
-    ap.add_argument("--key-format", choices=["rmw_zenoh", "bridge"], default="rmw_zenoh")
+    ap.add_argument("--key-format", choices=["rmw_zenoh", "rmw_zenoh_humble", "bridge"],
+                    default="rmw_zenoh")
     ap.add_argument("--domain-id", type=int, default=0)
     ap.add_argument("--bridge-namespace", default="/")
     ap.add_argument("--duration-s", type=float)
@@ -109,7 +110,7 @@ def main(argv: list[str] | None = None) -> int:
     session = zenoh.open(conf)
     key = lambda topic, ty: ros.key(args.key_format, args.domain_id, topic, ty,  # noqa: E731
                                     args.bridge_namespace)
-    rmw = args.key_format == "rmw_zenoh"
+    rmw = args.key_format.startswith("rmw_zenoh")
     pubs = {}
     for k, (topic, ty) in enumerate(TOPICS.items()):
         pubs[topic] = (session.declare_publisher(key(topic, ty)), bytes([k + 1] * 16), [0])

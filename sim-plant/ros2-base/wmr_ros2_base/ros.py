@@ -4,7 +4,7 @@
   little-endian, with the 4-byte encapsulation header).
 - `key(...)`: the Zenoh key of a topic. rmw_zenoh: `<domain>/<topic without its leading and
   trailing '/'>/<pkg>::msg::dds_::<Name>_/<RIHS01 hash>`, the hash as rosbags computes it
-  (REP-2011). zenoh-bridge-ros2dds: the topic without its leading `/`, under the bridge's
+  (REP-2011), or `TypeHashNotSupported` on Humble (`rmw_zenoh_humble`). zenoh-bridge-ros2dds: the topic without its leading `/`, under the bridge's
   namespace.
 - `attachment(...)`: rmw_zenoh's per-sample attachment — sequence number (i64 LE), source
   timestamp (i64 LE, ns since the epoch), then the 16-byte publisher GID as a sequence (its
@@ -53,9 +53,11 @@ class Ros:
 
     def key(self, fmt: str, domain: int, topic: str, typename: str, bridge_ns: str = "/") -> str:
         name = topic.strip("/")
-        if fmt == "rmw_zenoh":
+        if fmt in ("rmw_zenoh", "rmw_zenoh_humble"):
+            # Humble's type support has no type hashes: rmw_zenoh puts this in their place.
+            th = "TypeHashNotSupported" if fmt == "rmw_zenoh_humble" else self.type_hash(typename)
             pkg, kind, short = typename.split("/")
-            return f"{domain}/{name}/{pkg}::{kind}::dds_::{short}_/{self.type_hash(typename)}"
+            return f"{domain}/{name}/{pkg}::{kind}::dds_::{short}_/{th}"
         if fmt == "bridge":
             ns = bridge_ns.strip("/")
             return f"{ns}/{name}" if ns else name

@@ -19,13 +19,12 @@ use wmr_protocol::{
     WheelSpeedCommand,
 };
 use wmr_ros2::keys::{
-    bridge_topic_key, rmw_zenoh_key, EntityKind, LivelinessEntity, LivelinessTopic, RmwAttachment,
-    QOS_ALL_DEFAULT,
+    bridge_topic_key, rmw_zenoh_key, rmw_zenoh_topic_key, EntityKind, LivelinessEntity,
+    LivelinessTopic, RmwAttachment, QOS_ALL_DEFAULT,
 };
 use wmr_ros2::msgs::{
     DiagnosticArray, Float64MultiArray, Imu, JointState, Odometry, RosMessage, TwistStamped,
 };
-use wmr_ros2::type_hash::type_hash;
 use zenoh::liveliness::LivelinessToken;
 use zenoh::pubsub::{Publisher, Subscriber};
 use zenoh::qos::{CongestionControl, Priority};
@@ -42,6 +41,12 @@ pub fn topic_key<M: RosMessage>(s: &Ros2Settings, topic: &str) -> Result<String,
     let name = s.resolve(topic);
     match s.key_format {
         KeyFormat::RmwZenoh => rmw_zenoh_key::<M>(s.domain_id, &name),
+        KeyFormat::RmwZenohHumble => rmw_zenoh_topic_key(
+            s.domain_id,
+            &name,
+            M::TYPE_NAME,
+            wmr_ros2::keys::TYPE_HASH_NOT_SUPPORTED,
+        ),
         KeyFormat::Bridge => bridge_topic_key(&s.bridge_namespace, &name),
     }
     .map_err(|e| format!("ros2 topic {name}: {e}"))
@@ -82,7 +87,7 @@ impl RosPublisher {
         gid[15] ^= entity;
         Ok(RosPublisher {
             publisher,
-            rmw: s.key_format == KeyFormat::RmwZenoh,
+            rmw: s.key_format.is_rmw_zenoh(),
             gid,
             seq: AtomicI64::new(0),
         })
@@ -262,7 +267,7 @@ pub async fn declare_graph(
     session: &Session,
     s: &Ros2Settings,
 ) -> Result<Vec<LivelinessToken>, String> {
-    if s.key_format != KeyFormat::RmwZenoh {
+    if !s.key_format.is_rmw_zenoh() {
         return Ok(vec![]);
     }
     let zid = session.zid().to_string();
@@ -278,7 +283,10 @@ pub async fn declare_graph(
                 Some((name, ty)) => Some(LivelinessTopic {
                     name: s.resolve(name),
                     ros_type: ty.to_string(),
-                    type_hash: type_hash(ty).ok_or_else(|| format!("no type hash for {ty}"))?,
+                    type_hash: s
+                        .key_format
+                        .type_hash(ty)
+                        .ok_or_else(|| format!("no type hash for {ty}"))?,
                     qos: QOS_ALL_DEFAULT.to_string(),
                 }),
             };

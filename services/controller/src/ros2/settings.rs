@@ -15,6 +15,10 @@ pub enum KeyFormat {
     /// `rmw_zenoh`: `<domain>/<topic>/<type>/<RIHS01 hash>`, each sample with rmw_zenoh's
     /// attachment (sequence number, source timestamp, publisher GID).
     RmwZenoh,
+    /// `rmw_zenoh` on Humble, whose type support has no type hashes: the same keys, tokens
+    /// and attachment with `TypeHashNotSupported` in place of the hash (written from
+    /// rmw_zenoh's key rule; not checked against a Humble system here).
+    RmwZenohHumble,
     /// `zenoh-bridge-ros2dds`: the topic name (without its leading `/`) as the key, under the
     /// bridge's own namespace; no attachment.
     Bridge,
@@ -30,6 +34,22 @@ pub enum CommandInterface {
     /// `velocity_controllers/JointGroupVelocityController`: slip-compensated wheel speeds
     /// [rad/s] (`controller.mode = "velocity"`), for a base with its own wheel-speed loop.
     Velocity,
+}
+
+impl KeyFormat {
+    /// rmw_zenoh's keys, attachment and graph tokens (either distribution).
+    pub fn is_rmw_zenoh(self) -> bool {
+        matches!(self, KeyFormat::RmwZenoh | KeyFormat::RmwZenohHumble)
+    }
+
+    /// The type hash in keys and tokens: the type's RIHS01 hash, or Humble's
+    /// `TypeHashNotSupported`.
+    pub fn type_hash(self, ros_type: &str) -> Option<String> {
+        match self {
+            KeyFormat::RmwZenohHumble => Some(wmr_ros2::keys::TYPE_HASH_NOT_SUPPORTED.to_string()),
+            _ => wmr_ros2::type_hash::type_hash(ros_type),
+        }
+    }
 }
 
 impl CommandInterface {
