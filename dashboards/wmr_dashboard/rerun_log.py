@@ -398,6 +398,24 @@ class RobotLogger:
                 for q in [q for q in waiting if q < old]:
                     del waiting[q]
 
+    def _new_answer(self, m) -> bool:
+        """False for the controller's repeat of its last answer (to a re-sent sample)."""
+        key = (m.seq, m.t_ns)
+        if key == self._answer_key:
+            return False
+        self._answer_key = key
+        return True
+
+    def _round_trip(self, answers) -> None:
+        """Sensor sample → its answer (torque or wheel speed), as seen here [µs]."""
+        rtt_t, rtt = [], []
+        for arrival, m in answers:
+            sent = self._sensor_arrival.pop(m.seq, None)
+            if sent is not None:
+                rtt_t.append(m.t_ns)
+                rtt.append((arrival - sent) / 1e3)
+        self.scalars("loop/round_trip_us", rtt_t, rtt)
+
     def _torques(self, items) -> None:
         if not items:
             return
@@ -412,11 +430,8 @@ class RobotLogger:
                            f"{self._watchdog_seq}: the controller's wall-clock watchdog fired while "
                            "the plant was only slow (lockstep), not a commanded stop", "WARN")
                 self._watchdog_seq = None
-            key = (m.seq, m.t_ns)
-            if key == self._answer_key:  # the controller's repeat for a re-sent sample
-                continue
-            self._answer_key = key
-            answers.append((arrival, m))
+            if self._new_answer(m):
+                answers.append((arrival, m))
         self.seqs.saw("torque", answers)
         control = [m for _, m in answers]
         t = [m.t_ns for m in control]
@@ -427,18 +442,13 @@ class RobotLogger:
             self.scalars(leaf, [m.t_ns for m in stops], [m.tau_l for m in stops])
             for m in stops:
                 self.event(m.t_ns, text.format(seq=m.seq), level)
-        rtt_t, rtt = [], []
-        for arrival, m in answers:
-            sent = self._sensor_arrival.pop(m.seq, None)
-            if sent is not None:
-                rtt_t.append(m.t_ns)
-                rtt.append((arrival - sent) / 1e3)
+        self._round_trip(answers)
+        for m in control:
             if m.mode != self.torque_mode:
                 level = "WARN" if m.mode is ControllerMode.SafeStop else "INFO"
                 was = "start" if self.torque_mode is None else self.torque_mode.name
                 self.event(m.t_ns, f"torque mode {was} → {m.mode.name} (seq {m.seq})", level)
                 self.torque_mode = m.mode
-        self.scalars("loop/round_trip_us", rtt_t, rtt)
 
     def _wheel_speeds(self, items) -> None:
         """Output mode `velocity`: the wheel-speed set-points, their stops, the caps' episodes
@@ -449,12 +459,8 @@ class RobotLogger:
         for arrival, m in items:
             if not m.kind.is_answer:
                 stops.append(m)
-                continue
-            key = (m.seq, m.t_ns)
-            if key == self._answer_key:  # the controller's repeat for a re-sent sample
-                continue
-            self._answer_key = key
-            answers.append((arrival, m))
+            elif self._new_answer(m):
+                answers.append((arrival, m))
         self.seqs.saw("wheel_speed", answers)
         control = [m for _, m in answers]
         t = [m.t_ns for m in control]
@@ -471,13 +477,7 @@ class RobotLogger:
                     self.event(m.t_ns, f"{wheel} wheel speed {'capped' if capped else 'no longer capped'}"
                                f" (seq {m.seq}): [controller.velocity] max_compensation, "
                                "max_wheel_speed or max_wheel_accel", "WARN" if capped else "INFO")
-        rtt_t, rtt = [], []
-        for arrival, m in answers:
-            sent = self._sensor_arrival.pop(m.seq, None)
-            if sent is not None:
-                rtt_t.append(m.t_ns)
-                rtt.append((arrival - sent) / 1e3)
-        self.scalars("loop/round_trip_us", rtt_t, rtt)
+        self._round_trip(answers)
 
     def _slip(self, items) -> None:
         if not items:
