@@ -14,7 +14,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from wmr_dashboard import batcher, blueprint, recording, rerun_log, synthetic, viewer
+from wmr_dashboard import synthetic
 from wmr_dashboard.codec import decode, encode
 from wmr_dashboard.messages import CommandKind, ControllerMode, TorqueCommand
 from wmr_dashboard.tracking import tracking_errors
@@ -66,24 +66,13 @@ def _payloads():
                                             CommandKind.Refused))
 
 
-def _record(tmp_path):
-    path = tmp_path / "pairing.rrd"
-    rec = viewer.open_recording(save=path, blueprint=blueprint.dashboard_blueprint(["r1"]))
-    inbox, lg = batcher.Inbox(), rerun_log.RobotLogger(rec, "r1")
-    for i, (key, payload) in enumerate(_payloads()):
-        inbox.push(i, key, payload)
-        if i % 13 == 0:  # batch edges fall between a step's truth and its reference
-            for b in inbox.drain().values():
-                lg.log(b)
-    for b in inbox.drain().values():
-        lg.log(b)
-    rec.flush()
-    rec.disconnect()
-    return recording.read(path), lg
+def _record(tmp_path, record_offline):
+    # Every 13 samples: batch edges fall between a step's truth and its reference.
+    return record_offline(tmp_path / "pairing.rrd", _payloads(), 13)
 
 
-def test_errors_pair_by_seq_and_losses_are_reported(tmp_path):
-    rec, lg = _record(tmp_path)
+def test_errors_pair_by_seq_and_losses_are_reported(tmp_path, record_offline):
+    rec, lg = _record(tmp_path, record_offline)
     assert lg.seqs.lost() == {"reference": len(DROP_REFERENCE), "truth": len(DROP_TRUTH)}
     assert lg.sensor_duplicate == DUPLICATES  # the controller's count, from its status
     t, _ = rec.scalars("/r1/speed/v_r")  # the re-sent reference is not plotted twice
@@ -101,8 +90,8 @@ def test_errors_pair_by_seq_and_losses_are_reported(tmp_path):
     assert any(x.startswith("truth: 2 sample(s) never arrived (seq 100, 101)") for x in texts), texts
 
 
-def test_only_answers_are_step_torques_and_stops_are_markers(tmp_path):
-    rec, _ = _record(tmp_path)
+def test_only_answers_are_step_torques_and_stops_are_markers(tmp_path, record_offline):
+    rec, _ = _record(tmp_path, record_offline)
     t, tau_l = rec.scalars("/r1/torque/tau_l")
     assert len(t) == len(np.unique(t)) == STEPS  # the repeated answer is not plotted twice
     answers = [decode(p) for k, p in synthetic.run(steps=STEPS) if k.endswith("/torque")]
@@ -149,7 +138,7 @@ def test_references_published_ahead_are_not_a_loss_of_the_other_streams():
                            "truth": horizon + 10}
 
 
-def test_references_a_horizon_ahead_pair_by_seq_and_a_resent_window_is_logged_once(tmp_path):
+def test_references_a_horizon_ahead_pair_by_seq_and_a_resent_window_is_logged_once(tmp_path, record_offline):
     """As `wmr-planner` publishes: the first horizon before the plant starts, then one
     reference a horizon ahead of each step, and its whole window again when the controller
     subscribes again (here after step `resend_at`). Every step still gets its error, each
@@ -171,19 +160,7 @@ def test_references_a_horizon_ahead_pair_by_seq_and_a_resent_window_is_logged_on
                 for q in range(k, k + horizon + 2):
                     yield by_step[q]["reference"]
 
-    path = tmp_path / "ahead.rrd"
-    rec = viewer.open_recording(save=path, blueprint=blueprint.dashboard_blueprint(["r1"]))
-    inbox, lg = batcher.Inbox(), rerun_log.RobotLogger(rec, "r1")
-    for i, (key, payload) in enumerate(payloads()):
-        inbox.push(i, key, payload)
-        if i % 17 == 0:
-            for b in inbox.drain().values():
-                lg.log(b)
-    for b in inbox.drain().values():
-        lg.log(b)
-    rec.flush()
-    rec.disconnect()
-    got = recording.read(path)
+    got, lg = record_offline(tmp_path / "ahead.rrd", payloads(), 17)
     assert lg.seqs.lost() == {}
     t, _ = got.scalars("/r1/speed/v_r")
     assert len(np.unique(t)) == len(t) == steps + horizon

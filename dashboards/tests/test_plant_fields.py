@@ -20,7 +20,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from wmr_dashboard import batcher, blueprint, recording, rerun_log, synthetic, viewer
+from wmr_dashboard import rerun_log, synthetic
 from wmr_dashboard.codec import decode, encode
 from wmr_dashboard.messages import CommandKind, ControllerMode, ModeReason, TorqueCommand
 
@@ -56,20 +56,9 @@ def _payloads():
 
 
 @pytest.fixture(scope="module")
-def rec(tmp_path_factory):
+def rec(tmp_path_factory, record_offline):
     path = tmp_path_factory.mktemp("plant") / "plant.rrd"
-    rec = viewer.open_recording(save=path, blueprint=blueprint.dashboard_blueprint(["r1"]))
-    inbox, lg = batcher.Inbox(), rerun_log.RobotLogger(rec, "r1")
-    for i, (key, payload) in enumerate(_payloads()):
-        inbox.push(i, key, payload)
-        if i % 17 == 0:
-            for b in inbox.drain().values():
-                lg.log(b)
-    for b in inbox.drain().values():
-        lg.log(b)
-    rec.flush()
-    rec.disconnect()
-    return recording.read(path)
+    return record_offline(path, _payloads(), 17)[0]
 
 
 def test_lateral_slip_and_friction_are_logged(rec):

@@ -18,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from wmr_dashboard import batcher, blueprint, recording, rerun_log, synthetic, viewer
+from wmr_dashboard import blueprint, rerun_log, synthetic
 from wmr_dashboard.codec import decode, encode
 from wmr_dashboard.messages import CommandKind, ControllerMode, WheelSpeedCommand
 
@@ -48,21 +48,11 @@ def _payloads():
 
 
 @pytest.fixture(scope="module")
-def rec(tmp_path_factory):
+def rec(tmp_path_factory, record_offline):
     path = tmp_path_factory.mktemp("wheel_speed") / "wheel_speed.rrd"
-    rec = viewer.open_recording(save=path, blueprint=blueprint.dashboard_blueprint(["r1"]))
-    inbox, lg = batcher.Inbox(), rerun_log.RobotLogger(rec, "r1")
-    for i, (key, payload) in enumerate(_payloads()):
-        inbox.push(i * 1000, key, payload)
-        if i % 13 == 0:
-            for b in inbox.drain().values():
-                lg.log(b)
-    for b in inbox.drain().values():
-        lg.log(b)
+    got, lg = record_offline(path, _payloads(), 13, arrival_ns=lambda i: i * 1000)
     assert not lg.rejected, lg.rejected
-    rec.flush()
-    rec.disconnect()
-    return recording.read(path)
+    return got
 
 
 def test_every_set_point_is_logged_once_in_order(rec):
