@@ -191,6 +191,35 @@ fn vec2(a: Vector2<f64>) -> [f64; 2] {
     [a.x, a.y]
 }
 
+/// The floor cannot deliver the path's longitudinal acceleration: traction control holds both
+/// wheels (`held`) while they push the same way (`push`: the torques [N·m] or the wheel-speed
+/// set-points [rad/s]), the reference ahead (x_e > 0 [m]): then the reference is slowed. (One
+/// wheel held is a yaw demand: slowing the path does little for it, and the catch-up then asks
+/// for more.)
+fn floor_cannot_follow(held: [bool; 2], push: Vector2<f64>, x_e: f64) -> bool {
+    held[0] && held[1] && push[0] * push[1] > 0.0 && x_e > 0.0
+}
+
+/// Slip flags per wheel: `TRACTION_*` where traction control held it, `SPIN_*` where the
+/// encoder speed ω [rad/s] is over 1.5 × the ground-referred speed η̂ + 5 rad/s.
+fn wheel_flags(held: [bool; 2], omega: Vector2<f64>, eta_ground: Vector2<f64>) -> u32 {
+    let mut flags = 0;
+    for k in 0..2 {
+        let (traction, spin) = if k == 0 {
+            (slip_flags::TRACTION_LEFT, slip_flags::SPIN_LEFT)
+        } else {
+            (slip_flags::TRACTION_RIGHT, slip_flags::SPIN_RIGHT)
+        };
+        if held[k] {
+            flags |= traction;
+        }
+        if omega[k].abs() > 1.5 * eta_ground[k].abs() + 5.0 {
+            flags |= spin;
+        }
+    }
+    flags
+}
+
 impl Controller {
     /// Build from a validated config.
     pub fn new(cfg: &ControllerConfig) -> Result<Self, ConfigError> {
@@ -560,9 +589,6 @@ impl Controller {
 
         if cfg.mode == OutputMode::Velocity {
             // The base closes the wheel-speed loop: no dynamic loop, no torque.
-            let i_comp =
-                self.slip_lp
-                    .step(cfg.velocity.slip_tau_s, cfg.velocity.slip_jump, i_inst, dt);
             // Slip compensation only where slip is kinematic (traction control off: the paper's
             // prescribed slip, which costs no force). On a tyre the slip is what the wheel
             // speed makes, î = 1 − η̂/ω, and ω_d = η_d ω/η̂ feeds ω back with unit slope: on the
@@ -571,9 +597,10 @@ impl Controller {
             let i_comp = if cfg.traction.enabled {
                 Vector2::zeros()
             } else {
-                i_comp
+                self.slip_lp
+                    .step(cfg.velocity.slip_tau_s, cfg.velocity.slip_jump, i_inst, dt)
             };
-            let cmd = match cfg.velocity.law {
+            let mut cmd = match cfg.velocity.law {
                 VelocityLaw::Compensated => {
                     velocity_output::compensate(&cfg.velocity, kin.eta_d, i_comp)
                 }
@@ -581,7 +608,6 @@ impl Controller {
                     velocity_output::open_loop(&cfg.velocity, r_given.v_r, r_given.w_r, p.r, p.b)
                 }
             };
-            let mut cmd = cmd;
             // Traction: the set-point inside the window the tyre's peak slip allows (as torque
             // mode's traction control), and the reference slowed while both wheels are held
             // there driving the same way with the robot behind (as in torque mode).
@@ -595,30 +621,13 @@ impl Controller {
             } else {
                 0
             };
+            let held = [
+                held & velocity_output::LIMITED_LEFT != 0,
+                held & velocity_output::LIMITED_RIGHT != 0,
+            ];
             let cmd = self.rate.step(&cfg.velocity, cmd, st.omega, dt);
-            let both = velocity_output::LIMITED_LEFT | velocity_output::LIMITED_RIGHT;
-            self.slow = held == both && cmd.omega_d[0] * cmd.omega_d[1] > 0.0 && err_ctl.x_e > 0.0;
-            for k in 0..2 {
-                let (traction, spin, bit) = if k == 0 {
-                    (
-                        slip_flags::TRACTION_LEFT,
-                        slip_flags::SPIN_LEFT,
-                        velocity_output::LIMITED_LEFT,
-                    )
-                } else {
-                    (
-                        slip_flags::TRACTION_RIGHT,
-                        slip_flags::SPIN_RIGHT,
-                        velocity_output::LIMITED_RIGHT,
-                    )
-                };
-                if held & bit != 0 {
-                    flags |= traction;
-                }
-                if st.omega[k].abs() > 1.5 * eta_ground[k].abs() + 5.0 {
-                    flags |= spin;
-                }
-            }
+            self.slow = floor_cannot_follow(held, cmd.omega_d, err_ctl.x_e);
+            flags |= wheel_flags(held, st.omega, eta_ground);
             return ControlOutput {
                 i_hat: vec2(i_hat),
                 s_obs: vec2(s_obs),
@@ -769,11 +778,7 @@ impl Controller {
         self.tcs.applied(st.omega, tau);
         self.last_cmd = Some(tau);
         let limited = tc.limited[0] || tc.limited[1];
-        // The floor cannot deliver the path's longitudinal acceleration: both wheels limited
-        // while pushing the same way, the reference ahead. (One wheel limited is a yaw demand:
-        // slowing the path does little for it, and the catch-up then asks for more.)
-        let both_driving = tc.limited[0] && tc.limited[1] && tau[0] * tau[1] > 0.0;
-        self.slow = both_driving && err_ctl.x_e > 0.0;
+        self.slow = floor_cannot_follow(tc.limited, tau, err_ctl.x_e);
 
         // Adaptation, frozen while saturating, traction-limited, speed-limited or ramping.
         if sat == 0 && !limited && !kin.limited && ramp >= 1.0 {
@@ -789,19 +794,7 @@ impl Controller {
             }
         }
 
-        for k in 0..2 {
-            let (traction, spin) = if k == 0 {
-                (slip_flags::TRACTION_LEFT, slip_flags::SPIN_LEFT)
-            } else {
-                (slip_flags::TRACTION_RIGHT, slip_flags::SPIN_RIGHT)
-            };
-            if tc.limited[k] {
-                flags |= traction;
-            }
-            if st.omega[k].abs() > 1.5 * eta_ground[k].abs() + 5.0 {
-                flags |= spin;
-            }
-        }
+        flags |= wheel_flags(tc.limited, st.omega, eta_ground);
 
         ControlOutput {
             tau: vec2(tau),
