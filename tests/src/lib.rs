@@ -241,6 +241,29 @@ pub fn loadavg() -> String {
         .join(" ")
 }
 
+/// The gaps between consecutive arrivals of `Answer`s at a recorder [ms]: in lockstep each is
+/// one whole round of the loop (a delivery and a wake-up on each side, the plant's step and
+/// the controller's), so they are the run's own measure of how fast this machine schedules
+/// the loop right now. Timing bounds are stated in them rather than in a fixed wall time.
+pub fn answer_gaps_ms(torques: &[(std::time::Instant, wmr_protocol::TorqueCommand)]) -> Vec<f64> {
+    let answers: Vec<std::time::Instant> = torques
+        .iter()
+        .filter(|(_, c)| c.kind == wmr_protocol::CommandKind::Answer)
+        .map(|(at, _)| *at)
+        .collect();
+    answers
+        .windows(2)
+        .map(|w| (w[1] - w[0]).as_secs_f64() * 1e3)
+        .collect()
+}
+
+/// The `q` quantile (0..=1) of `v`, nearest rank; `v` need not be sorted.
+pub fn quantile(v: &[f64], q: f64) -> f64 {
+    let mut s = v.to_vec();
+    s.sort_by(f64::total_cmp);
+    s[((s.len() - 1) as f64 * q).round() as usize]
+}
+
 /// A number at a dotted path of a JSON value.
 pub fn num(v: &Value, path: &str) -> f64 {
     let mut cur = v;

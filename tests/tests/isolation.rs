@@ -105,6 +105,8 @@ fn a_storm_on_one_robot_does_not_raise_the_other_robots_deadline_misses() {
         };
         // The storm is on before the run starts (its first payloads rejected).
         let before = Instant::now();
+        // A wait on an event (2 000 payloads sent), not a timing bound: UP (30 s) only keeps a
+        // storm that never starts from hanging the test.
         while sent.load(Ordering::Relaxed) < 2000 {
             assert!(before.elapsed() < UP, "round {round}: the storm runs");
             std::thread::sleep(Duration::from_millis(5));

@@ -484,7 +484,12 @@ fn soak_lockstep_then_real_time_memory_and_latency_do_not_drift() {
         pm.saturating_sub(pb) < 4 * 1024,
         "planner RSS {pb} → {pm} KiB"
     );
-    // Latency: the last windows within a factor of the first ones.
+    // No drift: the last windows within a factor of the first ones of the same run (the
+    // baseline), not against a figure of this machine. A leak or a growing queue would raise
+    // the cost per step steadily over the run; load from outside moves both ends alike when
+    // it is steady and is why the factors are 2–3× (measured 0.9–1.3× on the quiet machine,
+    // `docs/performance.md`, "Soak"), with 100 µs of absolute slack on the answer lag, whose
+    // first windows can be a few µs.
     let (s0, s1) = ends(&lock.windows, lock_from, |w| w.steps_per_s);
     let (u0, u1) = ends(&lock.windows, lock_from, |w| w.cpu_us);
     let (c0, c1) = ends(&lock.windows, lock_from, |w| w.compute_us);

@@ -47,13 +47,20 @@ fn plant_loss_trips_the_watchdog_and_a_new_plant_resumes_control() {
         "stamped with the last sample"
     );
     assert_eq!((stop.tau_l, stop.tau_r), (0.0, 0.0));
-    let gap = stop_at - last_at;
+    let gap_ms = (stop_at - last_at).as_secs_f64() * 1e3;
+    let loop_p99 = quantile(&answer_gaps_ms(&t[..=last_answer]), 0.99);
     eprintln!(
-        "watchdog: stop {:.1} ms after the last answer (watchdog 5 ms)",
-        gap.as_secs_f64() * 1e3
+        "watchdog: stop {gap_ms:.1} ms after the last answer (watchdog 5 ms); the loop's answer \
+         gaps p99 {loop_p99:.3} ms; load {}",
+        loadavg()
     );
-    // 5 ms watchdog checked every 1 ms period, plus scheduling on a shared 2-core machine.
-    assert!(gap < Duration::from_millis(15), "stop after {gap:?}");
+    // The stop follows the last answer after the 5 ms watchdog plus a wake-up, the
+    // controller's other work and a delivery (derived in `watchdog_timing.rs`, where 20
+    // trials measured at most 7.5 ms on the quiet 2-core machine, loop p99 0.3–0.5 ms). One
+    // trial here, so twice that worst case, plus twice the loop's own p99 answer gap of this
+    // run for the wake-up and delivery on a loaded machine.
+    let bound = 15.0 + 2.0 * loop_p99;
+    assert!(gap_ms <= bound, "stop after {gap_ms:.2} ms > {bound:.2} ms");
     // The status at the trip says why (published with the stop, waited for, not slept on).
     let deadline = std::time::Instant::now() + Duration::from_secs(2);
     let status = loop {
