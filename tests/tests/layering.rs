@@ -52,6 +52,43 @@ fn graph() -> BTreeMap<String, BTreeSet<String>> {
         .collect()
 }
 
+/// Workspace crate → its directory relative to the workspace root (`sim-plant/node`).
+fn dirs() -> BTreeMap<String, String> {
+    let root = wmr_tests::scenario("x")
+        .ancestors()
+        .nth(3)
+        .expect("workspace root")
+        .to_path_buf();
+    let out = Command::new(std::env::var("CARGO").unwrap_or_else(|_| "cargo".into()))
+        .args([
+            "metadata",
+            "--format-version",
+            "1",
+            "--offline",
+            "--no-deps",
+        ])
+        .current_dir(&root)
+        .output()
+        .expect("cargo metadata");
+    let meta: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let root = root.canonicalize().unwrap();
+    meta["packages"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| {
+            let manifest = std::path::Path::new(p["manifest_path"].as_str().unwrap());
+            let dir = manifest.parent().unwrap().canonicalize().unwrap();
+            let rel = dir
+                .strip_prefix(&root)
+                .unwrap()
+                .to_string_lossy()
+                .to_string();
+            (p["name"].as_str().unwrap().to_string(), rel)
+        })
+        .collect()
+}
+
 fn closure(g: &BTreeMap<String, BTreeSet<String>>, from: &str) -> BTreeSet<String> {
     let mut seen = BTreeSet::new();
     let mut stack = vec![from.to_string()];
@@ -126,4 +163,28 @@ fn no_system_depends_on_another() {
         );
     }
     assert!(g.contains_key("wmr-loop") && !g.contains_key("wmr-latency"));
+}
+
+/// The layout's direction: the plant (`sim-plant/`) and the protocol (`protocol/`) import
+/// nothing from `services/`; what all systems share (the model, the Zenoh link) lives under
+/// `protocol/`.
+#[test]
+fn no_arrow_runs_back_up_the_layout() {
+    let (g, dirs) = (graph(), dirs());
+    let under =
+        |krate: &str, top: &str| dirs[krate] == top || dirs[krate].starts_with(&format!("{top}/"));
+    for krate in g.keys() {
+        if !(under(krate, "sim-plant") || under(krate, "protocol")) {
+            continue;
+        }
+        for dep in closure(&g, krate) {
+            assert!(
+                !under(&dep, "services"),
+                "{krate} ({}) depends on {dep} ({})",
+                dirs[krate],
+                dirs[&dep]
+            );
+        }
+    }
+    assert!(under("wmr-plant", "sim-plant") && under("wmr-model", "protocol"));
 }
