@@ -80,24 +80,32 @@ fn every_scenario_behaves_exactly_as_the_committed_table_says() {
         return;
     }
     let text = std::fs::read_to_string(golden()).expect("the committed table");
-    let before: Vec<&str> = text.lines().collect();
-    let mut differ = Vec::new();
-    for (k, (a, b)) in before.iter().zip(&now).enumerate() {
-        if a != b {
-            differ.push(format!("line {}:\n  committed {a}\n  now       {b}", k + 1));
+    let key = |line: &str| {
+        let v: Value = serde_json::from_str(line).expect("a JSON line");
+        format!("{} {} {}", v["file"], v["output"], v["controller"])
+    };
+    let before: std::collections::BTreeMap<String, &str> =
+        text.lines().map(|l| (key(l), l)).collect();
+    let after: std::collections::BTreeMap<String, &str> =
+        now.iter().map(|l| (key(l), l.as_str())).collect();
+    let mut report = Vec::new();
+    for (k, b) in &before {
+        match after.get(k) {
+            None => report.push(format!("{k}: in the table, not run")),
+            Some(a) if a != b => report.push(format!("{k}:\n  committed {b}\n  now       {a}")),
+            Some(_) => {}
         }
     }
-    assert_eq!(
-        before.len(),
-        now.len(),
-        "run count (a scenario added or removed? rewrite the table, see the module doc)"
-    );
+    for k in after.keys().filter(|k| !before.contains_key(*k)) {
+        report.push(format!("{k}: run, not in the table"));
+    }
     assert!(
-        differ.is_empty(),
-        "{} of {} runs differ from the committed behaviour table:\n{}",
-        differ.len(),
+        report.is_empty(),
+        "{} of {} runs differ from the committed behaviour table (a change meant to alter \
+         behaviour rewrites it, see the module doc):\n{}",
+        report.len(),
         now.len(),
-        differ[..differ.len().min(5)].join("\n")
+        report[..report.len().min(8)].join("\n")
     );
     eprintln!("{} runs, all identical to the committed table", now.len());
 }

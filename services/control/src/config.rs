@@ -28,11 +28,32 @@ pub enum ConfigError {
     #[error("learned weights do not match: {0}")]
     Shape(String),
     /// Unknown controller name.
-    #[error("unknown controller kind {0:?} (expected fwnn-smo, fwnn or asmc)")]
+    #[error("unknown controller kind {0:?} (expected fwnn-smo, fwnn, asmc or asmc-smo)")]
     UnknownKind(String),
 }
 
-/// Which controller runs.
+/// The slip estimate the dynamic loop runs on: one of the two independent choices a
+/// controller is made of.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum ObserverKind {
+    /// The paper's sliding-mode slip observer: the loop acts on η̂ (eq 15–19).
+    Smo,
+    /// No estimation: η̂ = ω, the encoder speed (the paper's "direct control").
+    None,
+}
+
+/// The dynamic loop's control law: the other independent choice.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum LawKind {
+    /// FWNN feedforward with the H∞ robust law (eq 38–43, 51).
+    FwnnHinf,
+    /// Adaptive sliding-mode control, the paper's comparison.
+    Asmc,
+}
+
+/// Which controller runs: a preset of an observer and a law. The paper's three are
+/// [`ControllerKind::PAPER`]; `asmc-smo` is the fourth combination (the paper's baseline law
+/// on the slip observer).
 #[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq, Hash, Default)]
 #[serde(rename_all = "kebab-case")]
 pub enum ControllerKind {
@@ -43,11 +64,20 @@ pub enum ControllerKind {
     Fwnn,
     /// Adaptive sliding-mode control, the paper's comparison (no observer).
     Asmc,
+    /// Adaptive sliding-mode control on the slip observer (not in the paper).
+    AsmcSmo,
 }
 
 impl ControllerKind {
     /// Every kind, in `--compare` order.
-    pub const ALL: [ControllerKind; 3] = [
+    pub const ALL: [ControllerKind; 4] = [
+        ControllerKind::FwnnSmo,
+        ControllerKind::Fwnn,
+        ControllerKind::Asmc,
+        ControllerKind::AsmcSmo,
+    ];
+    /// The paper's three controllers (its figures and the demo compare these).
+    pub const PAPER: [ControllerKind; 3] = [
         ControllerKind::FwnnSmo,
         ControllerKind::Fwnn,
         ControllerKind::Asmc,
@@ -58,11 +88,26 @@ impl ControllerKind {
             ControllerKind::FwnnSmo => "fwnn-smo",
             ControllerKind::Fwnn => "fwnn",
             ControllerKind::Asmc => "asmc",
+            ControllerKind::AsmcSmo => "asmc-smo",
+        }
+    }
+    /// Its observer.
+    pub fn observer(self) -> ObserverKind {
+        match self {
+            ControllerKind::FwnnSmo | ControllerKind::AsmcSmo => ObserverKind::Smo,
+            ControllerKind::Fwnn | ControllerKind::Asmc => ObserverKind::None,
+        }
+    }
+    /// Its law.
+    pub fn law(self) -> LawKind {
+        match self {
+            ControllerKind::FwnnSmo | ControllerKind::Fwnn => LawKind::FwnnHinf,
+            ControllerKind::Asmc | ControllerKind::AsmcSmo => LawKind::Asmc,
         }
     }
     /// True for kinds that run the slip observer.
     pub fn has_observer(self) -> bool {
-        matches!(self, ControllerKind::FwnnSmo)
+        self.observer() == ObserverKind::Smo
     }
 }
 

@@ -165,3 +165,39 @@ mod tests {
         );
     }
 }
+
+/// The kinematic stage's result: the errors reported and the loop's command.
+#[derive(Clone, Copy, Debug)]
+pub struct Tracking {
+    /// The tracking error of the estimated heading (reported).
+    pub err: TrackingError,
+    /// The error the loop acts on, of the velocity direction θ + β.
+    pub err_ctl: TrackingError,
+    /// The loop's command.
+    pub kin: KinematicOutput,
+}
+
+/// The kinematic stage: the loop on the velocity direction θ + β, with β the side-slip angle
+/// from v̂_lat (bounded by `max_side_slip` [rad]), so that a robot creeping sideways in a turn
+/// steers its path, not its heading, onto the reference `r`. The error derivatives in η̇_d
+/// take the smoothed yaw rate (gyro noise there is multiplied by M̄ in the feedforward, see
+/// `EstimatorConfig::rate_tau_s`); the speed stays raw (its lag, not its noise, mattered: a
+/// smoothed v̂ in a braking skid biased ẋ_e and tripled the slip-estimate error on the wet
+/// line).
+pub fn track(
+    k: &KinematicConfig,
+    p: &RobotParams,
+    st: &crate::estimator::EstState,
+    r: &Reference,
+    max_side_slip: f64,
+    speed_limit: Option<f64>,
+) -> Tracking {
+    let v_min = 0.05;
+    let beta = (st.v_lat * st.v / (st.v * st.v + v_min * v_min))
+        .atan()
+        .clamp(-max_side_slip, max_side_slip);
+    let err = wmr_model::tracking_error(st.x, st.y, st.theta, r);
+    let err_ctl = wmr_model::tracking_error(st.x, st.y, st.theta + beta, r);
+    let kin = auxiliary(k, p, err_ctl, st.v, st.w_smooth, r, speed_limit);
+    Tracking { err, err_ctl, kin }
+}

@@ -25,8 +25,8 @@
 //! (the controller then starts cold, which is always safe). The error names the field, its
 //! index and value, and the bound it broke.
 
+use crate::checkpoint::{FwnnWeights, Learned};
 use crate::config::{ConfigError, ControllerConfig};
-use crate::controller::{FwnnWeights, Learned};
 use crate::fwnn::{MAX_RULES, N_IN};
 
 /// Relative slack on every box bound [1].

@@ -13,6 +13,9 @@
 //! T_s < 6.6 µs. Anti-windup: e_I is not integrated on a wheel whose torque saturates in the
 //! direction the error would push it, and |e_I| ≤ `e_i_max`.
 
+use crate::dynamic_loop::{NominalModel, SurfaceState};
+use crate::observer::sine_sat;
+use nalgebra::Vector2;
 use serde::{Deserialize, Serialize};
 
 /// Gains of the robust law and the sliding surface.
@@ -52,4 +55,30 @@ impl Default for RobustConfig {
 /// The minimum χ for which s/(2χ²) is stable at period `ts` [s] on inertia `lambda_min`.
 pub fn chi_min(ts: f64, lambda_min: f64) -> f64 {
     (ts / (4.0 * lambda_min)).sqrt()
+}
+
+/// The H∞ law τ = û + g s + N e_I + K sat(s, φ) [+ the nominal model] [N·m] for the FWNN's
+/// output `u_hat` [N·m], with its slope on s — g₀ = 1/(2χ²) plus the sine saturation's
+/// Kπ/(2φ_s) plus the model's on e — kept at `g_max` [N·m/(rad/s)] or below: above it g and
+/// the model's slope shrink by the same factor κ and the boundary layer widens to φ_s/κ
+/// (K's amplitude is kept).
+pub fn hinf_torque(
+    rb: &RobustConfig,
+    u_hat: Vector2<f64>,
+    x: &SurfaceState,
+    model: &NominalModel,
+    g_max: f64,
+) -> Vector2<f64> {
+    let g0 = 1.0 / (2.0 * rb.chi * rb.chi);
+    let ff = if rb.model_feedforward { 1.0 } else { 0.0 };
+    let slope = g0 + rb.k * std::f64::consts::FRAC_PI_2 / rb.phi_s + ff * model.slope;
+    let kappa = (g_max / slope).min(1.0);
+    let (g, phi) = (g0 * kappa, rb.phi_s / kappa);
+    let mut tau = u_hat + x.s * g + x.e_i * rb.n;
+    tau.x += rb.k * sine_sat(x.s.x, phi);
+    tau.y += rb.k * sine_sat(x.s.y, phi);
+    if rb.model_feedforward {
+        tau += model.ff + model.on_e * kappa;
+    }
+    tau
 }

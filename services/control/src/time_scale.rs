@@ -232,6 +232,25 @@ impl TimeScaler {
     }
 }
 
+/// The reference `r` moved by δ [s] along itself (first order in the pose, the speeds by their
+/// derivatives): the reference looked up at a sample's stamp, moved to the instant the sample
+/// clock says the sample was taken (a stamp ±100 µs off at 1 m/s is ±0.1 mm of reference,
+/// k1·0.1 mm of speed demand, per step).
+pub fn shift_reference(r: &Reference, delta_s: f64) -> Reference {
+    if delta_s == 0.0 {
+        return *r;
+    }
+    let (sn, cs) = r.theta_r.sin_cos();
+    Reference {
+        x_r: r.x_r + r.v_r * cs * delta_s,
+        y_r: r.y_r + r.v_r * sn * delta_s,
+        theta_r: r.theta_r + r.w_r * delta_s,
+        v_r: r.v_r + r.v_r_dot * delta_s,
+        w_r: r.w_r + r.w_r_dot * delta_s,
+        ..*r
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -154,6 +154,36 @@ impl TractionControl {
     }
 }
 
+/// The floor cannot deliver the path's longitudinal acceleration: traction control holds both
+/// wheels (`held`) while they push the same way (`push`: the torques [N·m] or the wheel-speed
+/// set-points [rad/s]), the reference ahead (x_e > 0 [m]): then the reference is slowed. (One
+/// wheel held is a yaw demand: slowing the path does little for it, and the catch-up then asks
+/// for more.)
+pub fn floor_cannot_follow(held: [bool; 2], push: Vector2<f64>, x_e: f64) -> bool {
+    held[0] && held[1] && push[0] * push[1] > 0.0 && x_e > 0.0
+}
+
+/// Slip flags per wheel: `TRACTION_*` where traction control held it, `SPIN_*` where the
+/// encoder speed ω [rad/s] is over 1.5 × the ground-referred speed η̂ + 5 rad/s.
+pub fn wheel_flags(held: [bool; 2], omega: Vector2<f64>, eta_ground: Vector2<f64>) -> u32 {
+    use crate::flags::slip as slip_flags;
+    let mut flags = 0;
+    for k in 0..2 {
+        let (traction, spin) = if k == 0 {
+            (slip_flags::TRACTION_LEFT, slip_flags::SPIN_LEFT)
+        } else {
+            (slip_flags::TRACTION_RIGHT, slip_flags::SPIN_RIGHT)
+        };
+        if held[k] {
+            flags |= traction;
+        }
+        if omega[k].abs() > 1.5 * eta_ground[k].abs() + 5.0 {
+            flags |= spin;
+        }
+    }
+    flags
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

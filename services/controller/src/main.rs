@@ -2,7 +2,7 @@
 //!
 //! ```text
 //! wmr-controller --config services/controller/config/default.toml [--robot ID]... \
-//!     [--controller fwnn-smo|fwnn|asmc] [--zenoh-config FILE | --zenoh-listen EP ...]
+//!     [--controller fwnn-smo|fwnn|asmc|asmc-smo] [--zenoh-config FILE | --zenoh-listen EP ...]
 //! ```
 //! Runs until SIGINT or SIGTERM, then publishes a final zero torque per robot, writes the
 //! checkpoints and exits 0. Refuses to start (exit 1) when another controller already serves

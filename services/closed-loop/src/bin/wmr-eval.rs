@@ -44,7 +44,7 @@ struct Args {
     /// With --sweep or --merge: write the rows (one per run) to this CSV file.
     #[arg(long, value_name = "CSV")]
     out: Option<PathBuf>,
-    /// Controller: fwnn-smo, fwnn or asmc.
+    /// Controller: fwnn-smo, fwnn, asmc or asmc-smo.
     #[arg(long, default_value = "fwnn-smo")]
     controller: String,
     /// Print the summary as one JSON object (last line of stdout).
