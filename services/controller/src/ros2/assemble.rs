@@ -190,7 +190,9 @@ impl TwistReference {
     }
 
     /// Takes a reference twist: forward speed `v` [m/s] and yaw rate `w` [rad/s] stamped
-    /// `t_ns` on the robot's clock (0: unstamped, taken as of the next sample).
+    /// `t_ns` on the robot's clock (0: unstamped — `ros2 topic pub` leaves the stamp at zero —
+    /// stamped once with the next sample's time, as `diff_drive_controller` stamps it with the
+    /// time of receipt, so that its timeout runs like any other twist's).
     pub fn on_twist(&mut self, v: f64, w: f64, t_ns: u64) {
         self.twist = Some((v, w, t_ns));
     }
@@ -206,8 +208,12 @@ impl TwistReference {
     /// before the first twist, before the first pose, or for a time not after the last
     /// reference's.
     pub fn at(&mut self, t_ns: u64, pose: Option<(f64, f64, f64)>) -> Option<ReferenceSample> {
-        let (v, w, stamp) = self.twist?;
-        let stamp = if stamp == 0 { t_ns } else { stamp };
+        let (v, w, mut stamp) = self.twist?;
+        if stamp == 0 {
+            // Once: a zero stamp never means "fresh forever".
+            stamp = t_ns.max(1);
+            self.twist = Some((v, w, stamp));
+        }
         let (v, w) = if t_ns.saturating_sub(stamp) > self.timeout_ns {
             (0.0, 0.0)
         } else {
@@ -498,6 +504,32 @@ mod tests {
         let q = r.at(2_600_000_000, None).unwrap();
         assert_eq!((q.v_r, q.w_r), (0.0, 0.0));
         assert_eq!(r.at(2_600_000_000, None), None, "time must move on");
+    }
+
+    #[test]
+    fn an_unstamped_twist_then_silence_stops_after_the_timeout() {
+        // One 0.5 m/s twist with stamp 0 (`ros2 topic pub` without a stamp), then nothing: the
+        // zero stamp is replaced once, by the first sample's time, and times out from there.
+        let timeout = 500_000_000;
+        let mut r = TwistReference::new(timeout);
+        r.on_twist(0.5, 0.0, 0);
+        let period = 1_000_000;
+        let t0 = 7_000_000_000; // the robot's clock is not at zero when the twist arrives
+        let mut stopped_at = None;
+        for k in 0..3000u64 {
+            let t = t0 + k * period;
+            let p = r.at(t, Some((0.0, 0.0, 0.0))).unwrap();
+            if p.v_r == 0.0 && stopped_at.is_none() {
+                stopped_at = Some(t - t0);
+            }
+        }
+        // Stopped within the timeout plus two periods, and for good.
+        let stopped_at = stopped_at.expect("the reference stops");
+        assert!(
+            stopped_at <= timeout + 2 * period,
+            "stopped after {stopped_at} ns"
+        );
+        assert_eq!(r.at(t0 + 4_000_000_000, None).unwrap().v_r, 0.0);
     }
 
     #[test]
