@@ -206,6 +206,7 @@ def loadavg() -> str:
 class Progress:
     def __init__(self, total: int) -> None:
         self.total, self.done, self.lock = total, 0, threading.Lock()
+        self.t0 = time.monotonic()
 
     def report(self, s: Suite) -> None:
         with self.lock:
@@ -213,7 +214,8 @@ class Progress:
             verdict = "ok  " if s.ok else "FAIL"
             extra = f"; {s.problem}" if s.problem else ""
             print(
-                f"[{self.done:>3}/{self.total}] {verdict} {s.name:<44} {s.seconds:7.1f} s  "
+                f"[{self.done:>3}/{self.total} +{time.monotonic() - self.t0:5.0f} s] {verdict} "
+                f"{s.name:<44} {s.seconds:7.1f} s  "
                 f"{s.passed} passed, {s.failed} failed, {s.skipped} skipped{extra}",
                 flush=True,
             )
@@ -290,7 +292,11 @@ def main() -> int:
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--python", default=sys.executable, help="the venv's interpreter")
     ap.add_argument("--pytest", action="append", default=[], metavar="NAME=DIR")
-    ap.add_argument("--filter", default="", help="run only suites whose name contains this")
+    ap.add_argument(
+        "--filter",
+        default="",
+        help="run only the suites whose name contains one of these comma-separated texts",
+    )
     a = ap.parse_args()
     repo = Path(__file__).resolve().parent.parent
     a.log_dir.mkdir(parents=True, exist_ok=True)
@@ -301,7 +307,8 @@ def main() -> int:
         name, _, d = spec.partition("=")
         suites.append(pytest_suite(name, (repo / d).resolve(), a.python, a.log_dir))
     if a.filter:
-        suites = [s for s in suites if a.filter in s.name]
+        wanted = [w for w in a.filter.split(",") if w]
+        suites = [s for s in suites if any(w in s.name for w in wanted)]
     if not suites:
         print("no test suite found", file=sys.stderr)
         print("total: 0 passed, 1 failed, 0 skipped")

@@ -16,7 +16,8 @@
 #                  5400 s, stopped at the end) for the whole run: the suite must pass on a
 #                  busy machine too.
 #   --jobs N       suites run at once (default 2, the cores of the reference machine).
-#   --filter TEXT  only the suites whose name contains TEXT (e.g. `wmr-tests::watchdog`).
+#   --filter TEXT  only the suites whose name contains TEXT, or one of several comma-separated
+#                  texts (e.g. `wmr-tests::watchdog`, `wmr-protocol,mujoco-plant`).
 set -uo pipefail
 cd "$(dirname "$0")/.."
 repo=$PWD
@@ -86,7 +87,9 @@ WMR_DASHBOARD_NO_BUILD=1 python3 scripts/run_tests.py \
     --build-json "$build_json" --log-dir "$log_dir" --jobs "$jobs" --filter "$filter" \
     --python "${WMR_VENV:-$repo/.venv}/bin/python" \
     --pytest dashboards=dashboards --pytest mujoco-plant=sim-plant/mujoco || rc=$?
-echo "== scripts/test.sh: $((SECONDS - t0)) s in all$( ((under_load)) && echo ', under load')"
+load_note=""
+if ((under_load)); then load_note=", under load"; fi
+echo "== scripts/test.sh: $((SECONDS - t0)) s in all${load_note}"
 if ((setup_rc != 0)); then
     echo "the set-up failed (exit $setup_rc): see above"
     rc=1
