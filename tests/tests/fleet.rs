@@ -69,6 +69,14 @@ fn run_together(plants: &[(&Rig, &str)], extra: &[&str], timeout: Duration) -> V
 
 /// Real-time runs of `plants` together; one row per robot (asserts completion, no divergence).
 fn realtime(plants: &[(&Rig, &str)]) -> Vec<Row> {
+    realtime_runs(plants, true)
+}
+
+/// Real-time runs of `plants` together; one row per robot that completed. With
+/// `must_complete` false a plant may instead stop on its own, as a base does when none of the
+/// controller's answers reached it in time (it exits with an error after a run in which it
+/// applied nothing: a safe outcome, counted and printed); it must not hang.
+fn realtime_runs(plants: &[(&Rig, &str)], must_complete: bool) -> Vec<Row> {
     let dur = RT_S.to_string();
     let runs = run_together(
         plants,
@@ -78,6 +86,14 @@ fn realtime(plants: &[(&Rig, &str)]) -> Vec<Row> {
     plants
         .iter()
         .zip(&runs)
+        .filter(|((_, robot), run)| {
+            if run.success() || must_complete {
+                return true;
+            }
+            assert!(run.status.is_some(), "{robot}: the plant hung");
+            eprintln!("{robot}: the plant stopped without a controller's answer applied");
+            false
+        })
         .map(|((rig, robot), run)| {
             assert!(run.success(), "{robot} real time: {}", run.stdout);
             let s = run.summary.as_ref().expect("plant JSON");
@@ -244,8 +260,14 @@ fn one_controller_serves_ten_robots() {
         .zip(&names)
         .map(|(g, r)| (g, r.as_str()))
         .collect();
-    let separate = realtime(&each);
+    // Ten controller processes on two cores are an overload in which a plant may get no
+    // answer in time at all (under two CPU hogs: the plants stopped, "no answer applied").
+    let separate = realtime_runs(&each, false);
     table(&format!("{N} robots, {N} controllers"), &separate);
+    eprintln!(
+        "{N} controllers: {} of {N} plants completed",
+        separate.len()
+    );
     for g in rigs {
         g.stop();
     }
@@ -254,8 +276,14 @@ fn one_controller_serves_ten_robots() {
     let p50 = median(shared.iter().map(|r| r.p50).collect());
     let p99 = median(shared.iter().map(|r| r.p99).collect());
     let miss = median(shared.iter().map(|r| r.miss).collect());
-    let sep_p50 = median(separate.iter().map(|r| r.p50).collect());
-    let sep_miss = median(separate.iter().map(|r| r.miss).collect());
+    let sep_median = |f: fn(&Row) -> f64| {
+        if separate.is_empty() {
+            f64::NAN
+        } else {
+            median(separate.iter().map(f).collect())
+        }
+    };
+    let (sep_p50, sep_miss) = (sep_median(|r| r.p50), sep_median(|r| r.miss));
     eprintln!(
         "\nmedian over robots: one controller p50 {p50:.1} µs ({:.2}× alone), p99 {p99:.1} µs, \
          miss {:.3} %; ten controllers p50 {sep_p50:.1} µs, miss {:.3} %; alone p50 {:.1} µs, \

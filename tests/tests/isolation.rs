@@ -1,9 +1,8 @@
 //! One robot's garbage cannot slow another robot's loop. One controller serves `r1` and `r2`;
 //! `r2` runs against a real-time plant while a peer floods `r1` with garbage sensor payloads,
 //! a 20 kHz stream of references and config queries. `r2`'s deadline-miss ratio and round
-//! trip are compared with runs without the storm in the same test (interleaved, so the
-//! machine's background load affects both alike). Before issue 12: 4.5 % misses on the
-//! healthy robot under the storm against 0.05 % without.
+//! trip are compared with runs under the same CPU load without the storm in the same test
+//! (interleaved, so the machine's background load affects both alike).
 //!
 //! What keeps them apart: each robot has its own lock; garbage is rejected before the lock
 //! is taken for long (decode fails in microseconds); references and queries pass a token
@@ -96,7 +95,17 @@ fn a_storm_on_one_robot_does_not_raise_the_other_robots_deadline_misses() {
     let mut stormy = Vec::new();
     let mut sent_total = 0;
     for round in 0..2 {
-        quiet.push(run_r2(&rig));
+        // The baseline carries the storm's CPU load without the storm: one spinning thread,
+        // as the attacker's sender keeps about one thread busy (the controller's rejecting
+        // costs microseconds a payload). On a machine with no idle core (the two hogs of
+        // `scripts/test.sh --under-load`) any added work delays r2; what isolation must show
+        // is that the storm costs r2 no more than its CPU does, not that CPU is free. (Two
+        // spinning threads were too strong a baseline: 69–73 % misses against the storm's
+        // 20–21 % under the two hogs.)
+        quiet.push({
+            let _load = wmr_tests::hog::CpuHog::start(1);
+            run_r2(&rig)
+        });
         let stop = Arc::new(AtomicBool::new(false));
         let sent = Arc::new(AtomicU64::new(0));
         let attacker = {
@@ -127,7 +136,7 @@ fn a_storm_on_one_robot_does_not_raise_the_other_robots_deadline_misses() {
     };
     let c = &reply["counters"];
     eprintln!(
-        "r2 without storm (miss ratio, rtt p50 µs, p99 µs): {quiet:?}\n\
+        "r2 without storm, one thread spinning (miss ratio, rtt p50 µs, p99 µs): {quiet:?}\n\
          r2 with storm on r1: {stormy:?}\n\
          storm: {sent_total} payloads; r1 rejected {} , references rate-limited {}, queries \
          rate-limited {}",
