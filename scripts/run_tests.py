@@ -94,10 +94,17 @@ def rust_suites(build_json: Path, repo: Path) -> list[Suite]:
         m = re.search(r"#([^@]+)@", pkg) or re.match(r"(\S+) ", pkg)
         crate = m.group(1) if m else pkg
         kinds = target["kind"]
-        label = f"{crate}::{target['name']}" if "test" in kinds else f"{crate} (unit)"
-        if label in seen:
+        # One suite per test executable: a package's integration tests by name, its library's
+        # and each binary's unit tests apart (a package may have a lib and several bins).
+        if "test" in kinds:
+            label = f"{crate}::{target['name']}"
+        elif "bin" in kinds:
+            label = f"{crate} (unit, bin {target['name']})"
+        else:
+            label = f"{crate} (unit)"
+        if msg["executable"] in seen:
             continue
-        seen.add(label)
+        seen.add(msg["executable"])
         manifest_dir = Path(msg["manifest_path"]).parent
         suites.append(
             Suite(
