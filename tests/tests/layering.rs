@@ -4,9 +4,8 @@
 use std::collections::{BTreeMap, BTreeSet};
 use std::process::Command;
 
-/// Workspace crate → the workspace crates it depends on directly (any kind: normal, dev,
-/// build).
-fn graph() -> BTreeMap<String, BTreeSet<String>> {
+/// The workspace root and `cargo metadata --no-deps` of it.
+fn metadata() -> (std::path::PathBuf, serde_json::Value) {
     let root = wmr_tests::scenario("x")
         .ancestors()
         .nth(3)
@@ -28,7 +27,13 @@ fn graph() -> BTreeMap<String, BTreeSet<String>> {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let meta: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    (root, serde_json::from_slice(&out.stdout).unwrap())
+}
+
+/// Workspace crate → the workspace crates it depends on directly (any kind: normal, dev,
+/// build).
+fn graph() -> BTreeMap<String, BTreeSet<String>> {
+    let (_, meta) = metadata();
     let members: BTreeSet<String> = meta["packages"]
         .as_array()
         .unwrap()
@@ -54,23 +59,7 @@ fn graph() -> BTreeMap<String, BTreeSet<String>> {
 
 /// Workspace crate → its directory relative to the workspace root (`sim-plant/node`).
 fn dirs() -> BTreeMap<String, String> {
-    let root = wmr_tests::scenario("x")
-        .ancestors()
-        .nth(3)
-        .expect("workspace root")
-        .to_path_buf();
-    let out = Command::new(std::env::var("CARGO").unwrap_or_else(|_| "cargo".into()))
-        .args([
-            "metadata",
-            "--format-version",
-            "1",
-            "--offline",
-            "--no-deps",
-        ])
-        .current_dir(&root)
-        .output()
-        .expect("cargo metadata");
-    let meta: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let (root, meta) = metadata();
     let root = root.canonicalize().unwrap();
     meta["packages"]
         .as_array()
