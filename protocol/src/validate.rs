@@ -13,40 +13,35 @@ use crate::messages::{
     saturation, sensor_valid, slip_flags, wheel_speed_limit, CommandKind, ControllerMode,
     ReferenceSample, SensorSample, SlipEstimate, TorqueCommand, WheelSpeedCommand,
 };
+use wmr_params::Params;
 
-/// Physical limits against which inputs are checked. Defaults suit the paper's robot. This is
-/// the `[limits]` table of the controller configuration; a base checks received commands
-/// against the same struct ([`Limits::check_command`]).
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+/// Physical limits inputs are checked against: outside them an input is rejected and counted
+/// and never reaches a torque; a sensor sample that decodes but is rejected is answered with a
+/// `Refused` command (protocol/README.md). A base checks received commands against the same
+/// limits (`Limits::check_command`). Defaults suit the paper's robot.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize, Params)]
 #[serde(default, deny_unknown_fields)]
 pub struct Limits {
     /// Largest credible wheel speed |ω| [rad/s]. A credibility bound, not an operating limit:
     /// a wheel spinning on ice may turn far faster than its ground speed, and is controlled.
+    #[param(default = 2000.0, unit = "rad/s", range = "(0, inf)")]
     pub max_wheel_speed: f64,
     /// Largest credible linear speed |v| [m/s].
+    #[param(default = 20.0, unit = "m/s", range = "(0, inf)")]
     pub max_speed: f64,
     /// Largest credible yaw rate |θ̇| [rad/s].
+    #[param(default = 50.0, unit = "rad/s", range = "(0, inf)")]
     pub max_yaw_rate: f64,
     /// Largest credible |x|, |y| [m] and |θ| [rad/(2π) windings are allowed up to this].
+    #[param(default = 1.0e6, unit = "m", range = "(0, inf)")]
     pub max_position: f64,
     /// Largest credible reference acceleration |v̇_r| [m/s²] and |ẇ_r| [rad/s²].
+    #[param(default = 1.0e3, unit = "m/s², rad/s²", range = "(0, inf)")]
     pub max_acceleration: f64,
     /// Largest credible motor torque |τ| [N·m]: measured torque in a sensor sample, and the
     /// torque of a command a base receives.
+    #[param(default = 1.0e4, unit = "N·m", range = "(0, inf)")]
     pub max_torque: f64,
-}
-
-impl Default for Limits {
-    fn default() -> Self {
-        Limits {
-            max_wheel_speed: 2000.0,
-            max_speed: 20.0,
-            max_yaw_rate: 50.0,
-            max_position: 1.0e6,
-            max_acceleration: 1.0e3,
-            max_torque: 1.0e4,
-        }
-    }
 }
 
 /// Why a decoded message is not acceptable.

@@ -100,7 +100,7 @@ fn no_system_depends_on_another() {
             assert!(!c.contains(*f), "{krate} depends on {f} (closure {c:?})");
         }
     };
-    // The plant knows the model only; the control core knows the model only.
+    // The plant and the control core know the model and the parameter declarations only.
     never(
         "wmr-sim",
         &[
@@ -110,14 +110,10 @@ fn no_system_depends_on_another() {
             "wmr-protocol",
         ],
     );
-    assert_eq!(
-        closure(&g, "wmr-sim"),
-        BTreeSet::from(["wmr-model".to_string()])
-    );
-    assert_eq!(
-        closure(&g, "wmr-control"),
-        BTreeSet::from(["wmr-model".to_string()])
-    );
+    let model_and_params =
+        BTreeSet::from(["wmr-model", "wmr-params", "wmr-params-derive"].map(String::from));
+    assert_eq!(closure(&g, "wmr-sim"), model_and_params);
+    assert_eq!(closure(&g, "wmr-control"), model_and_params);
     never(
         "wmr-plant",
         &["wmr-control", "wmr-controller", "wmr-planner", "wmr-loop"],

@@ -17,47 +17,38 @@
 //! second) stays the safety net against a runaway `SCHED_FIFO` thread.
 
 use serde::{Deserialize, Serialize};
+use wmr_params::Params;
 
-/// The real-time settings (`[service.realtime]` of the controller; `--rt-*` of the plant).
-#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize, clap::Args)]
+/// Real-time options (Linux; `[service.realtime]` of the controller, `--rt-*` of the plant):
+/// off by default. Without the privilege (`CAP_SYS_NICE`, `RLIMIT_MEMLOCK`) each refused part
+/// is a warning. The controller's watchdog thread runs one priority above (at 10 when the
+/// priority is 0).
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize, clap::Args, Params)]
 #[serde(default, deny_unknown_fields)]
 pub struct Realtime {
     /// `SCHED_FIFO` priority (1–98) of the process's threads; 0 leaves them at the ordinary
     /// policy.
-    #[arg(long = "rt-priority", default_value_t = 0)]
+    #[arg(long = "rt-priority", default_value_t = Realtime::default().priority)]
+    #[param(default = 0, unit = "1", range = "[0, 98]")]
     pub priority: u8,
     /// Lock every current and future page in memory (`mlockall`).
     #[arg(long = "rt-mlockall")]
+    #[param(default = false)]
     pub mlockall: bool,
     /// CPUs the process's threads may run on (empty: all).
     #[arg(long = "rt-cpus", value_delimiter = ',')]
+    #[param(default = Vec::new())]
     pub cpus: Vec<usize>,
-    /// Stack to pre-fault on the threads that call [`Realtime::prefault_stack`] [KiB].
-    #[arg(long = "rt-prefault-kib", default_value_t = 256)]
+    /// Stack pre-faulted on the threads that ask for it (the controller's watchdog) [KiB].
+    #[arg(long = "rt-prefault-kib", default_value_t = Realtime::default().prefault_kib)]
+    #[param(default = 256, unit = "KiB", range = "[0, 65536]")]
     pub prefault_kib: usize,
-}
-
-impl Default for Realtime {
-    fn default() -> Self {
-        Realtime {
-            priority: 0,
-            mlockall: false,
-            cpus: Vec::new(),
-            prefault_kib: 256,
-        }
-    }
 }
 
 impl Realtime {
     /// Checks the values.
     pub fn validate(&self) -> Result<(), String> {
-        if self.priority > 98 {
-            return Err("realtime priority must be 0 (off) or 1–98".into());
-        }
-        if self.prefault_kib > 64 * 1024 {
-            return Err("realtime prefault_kib must be at most 65536".into());
-        }
-        Ok(())
+        self.check_ranges("").map_err(|e| e.to_string())
     }
 
     /// Whether any option is on.

@@ -9,42 +9,37 @@
 
 use nalgebra::{Matrix2, Vector2};
 use serde::{Deserialize, Serialize};
+use wmr_params::Params;
 
-/// Physical parameters of a differential-drive robot (the paper's robot by default).
-#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq)]
+/// Physical parameters of the differential-drive robot the controller assumes (the paper's
+/// robot by default; `wmr-calibrate` measures a real one).
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Params)]
 #[serde(default, deny_unknown_fields)]
 pub struct RobotParams {
     /// Wheel radius r [m].
+    #[param(default = 0.05, unit = "m", range = "(0, inf)")]
     pub r: f64,
     /// Half track b [m] (track width l = 2b).
+    #[param(default = 0.15, unit = "m", range = "(0, inf)")]
     pub b: f64,
     /// Distance d of the centre of mass ahead of the axle [m].
+    #[param(default = 0.3, unit = "m", range = "(-inf, inf)")]
     pub d: f64,
     /// Platform mass m_c [kg].
+    #[param(default = 10.0, unit = "kg", range = "(0, inf)")]
     pub m_c: f64,
     /// Mass of one wheel with its motor m_o [kg].
+    #[param(default = 1.0, unit = "kg", range = "[0, inf)")]
     pub m_o: f64,
     /// Platform inertia about the vertical axis I_c [kg·m²].
+    #[param(default = 4.625, unit = "kg·m²", range = "[0, inf)")]
     pub i_c: f64,
     /// Wheel + motor inertia about the wheel axle I_w [kg·m²].
+    #[param(default = 0.0016, unit = "kg·m²", range = "(0, inf)")]
     pub i_w: f64,
     /// Wheel + motor inertia about a wheel diameter I_m [kg·m²].
+    #[param(default = 0.0004, unit = "kg·m²", range = "[0, inf)")]
     pub i_m: f64,
-}
-
-impl Default for RobotParams {
-    fn default() -> Self {
-        Self {
-            r: 0.05,
-            b: 0.15,
-            d: 0.3,
-            m_c: 10.0,
-            m_o: 1.0,
-            i_c: 4.625,
-            i_w: 0.0016,
-            i_m: 0.0004,
-        }
-    }
 }
 
 impl RobotParams {
@@ -89,19 +84,10 @@ impl RobotParams {
     pub fn wheel_speeds(&self, v: f64, w: f64) -> Vector2<f64> {
         Vector2::new((v - self.b * w) / self.r, (v + self.b * w) / self.r)
     }
-    /// True if every parameter is finite and physically meaningful.
+    /// True if every parameter is inside its declared range and the wheel-space inertia M̄ is
+    /// positive definite (a robot that can be accelerated).
     pub fn is_valid(&self) -> bool {
-        let all = [
-            self.r, self.b, self.d, self.m_c, self.m_o, self.i_c, self.i_w, self.i_m,
-        ];
-        all.iter().all(|v| v.is_finite())
-            && self.r > 0.0
-            && self.b > 0.0
-            && self.m_c > 0.0
-            && self.m_o >= 0.0
-            && self.i_c >= 0.0
-            && self.i_w > 0.0
-            && self.i_m >= 0.0
+        self.check_ranges("").is_ok()
             && self.m_bar().determinant() > 0.0
             && self.m_bar()[(0, 0)] > 0.0
     }

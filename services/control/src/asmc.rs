@@ -8,36 +8,31 @@
 use crate::observer::sine_sat;
 use nalgebra::Vector2;
 use serde::{Deserialize, Serialize};
+use wmr_params::Params;
 
-/// ASMC gains.
-#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq)]
+/// Adaptive sliding-mode control: the paper's comparison law (`kind = "asmc"`,
+/// `"asmc-smo"`).
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Params)]
 #[serde(default, deny_unknown_fields)]
 pub struct AsmcConfig {
     /// Linear gain k_d on s [N·m/(rad/s)].
+    #[param(default = 5.0, unit = "N·m/(rad/s)", range = "[0, inf)")]
     pub k_d: f64,
     /// Initial / rest switching gain K₀ [N·m].
+    #[param(default = 0.5, unit = "N·m", range = "[0, inf)")]
     pub k0: f64,
     /// Adaptation rate γ [N·m/rad].
+    #[param(default = 20.0, unit = "N·m/rad", range = "[0, inf)")]
     pub gamma: f64,
     /// Upper bound K_max [N·m].
+    #[param(default = 5.0, unit = "N·m", range = "[0, inf)")]
     pub k_max: f64,
     /// Leakage σ [1/s].
+    #[param(default = 0.5, unit = "1/s", range = "[0, inf)")]
     pub leakage: f64,
     /// Boundary layer φ [rad/s].
+    #[param(default = 0.5, unit = "rad/s", range = "(0, inf)")]
     pub phi: f64,
-}
-
-impl Default for AsmcConfig {
-    fn default() -> Self {
-        Self {
-            k_d: 5.0,
-            k0: 0.5,
-            gamma: 20.0,
-            k_max: 5.0,
-            leakage: 0.5,
-            phi: 0.5,
-        }
-    }
 }
 
 /// ASMC adaptive state.

@@ -14,6 +14,7 @@ use crate::velocity_output::{OutputMode, VelocityConfig};
 use serde::{Deserialize, Serialize};
 use std::str::FromStr;
 use wmr_model::RobotParams;
+use wmr_params::Params;
 
 /// Error in a controller configuration or learned-weight file.
 #[derive(Debug, thiserror::Error, Clone, PartialEq)]
@@ -127,120 +128,95 @@ impl std::fmt::Display for ControllerKind {
     }
 }
 
-/// Every parameter of a controller.
-#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+/// The control law (docs/control.md explains every gain; docs/architecture.md the stages).
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq, Params)]
 #[serde(default, deny_unknown_fields)]
 pub struct ControllerConfig {
-    /// Which controller.
+    /// Which controller, an observer and a law: `"fwnn-smo"` (the paper's), `"fwnn"` (no
+    /// observer), `"asmc"` (the paper's comparison), `"asmc-smo"` (ASMC on the observer).
+    #[param(default = ControllerKind::FwnnSmo)]
     pub kind: ControllerKind,
-    /// What the controller outputs: wheel torques (`torque`, the paper's dynamic loop) or
-    /// slip-compensated wheel speeds for a base with its own wheel-speed loop (`velocity`,
-    /// `crate::velocity_output`).
+    /// What the controller outputs: `"torque"`, wheel torques on `wmr/<robot>/torque` (the
+    /// paper's dynamic loop), or `"velocity"`, wheel speeds on `wmr/<robot>/wheel_speed` for a
+    /// base with its own wheel-speed loop (most ROS 2 bases; `[controller.velocity]`).
+    #[param(default = OutputMode::Torque)]
     pub mode: OutputMode,
     /// The velocity output's law and caps (used in mode `velocity`).
+    #[param(section)]
     pub velocity: VelocityConfig,
     /// Nominal control period dt [s]: the base's sample period (first step, the sample clock's
     /// schedule). Not a configuration key: the service sets it from
     /// `service.control_period_s`, a scenario from `plant.dt_s` — one source of truth.
     #[serde(skip)]
+    #[param(skip, default = 1e-3)]
     pub dt: f64,
     /// Sample clock: the interval each step integrates over, from the samples' stamps.
+    #[param(section)]
     pub clock: ClockConfig,
     /// Encoder scale [s_l, s_r] [1]: each encoder speed is multiplied by it before use
     /// (effective rolling radius / `robot.r`; `wmr-calibrate` measures it).
+    #[param(default = [1.0, 1.0], unit = "1", range = "[0.5, 2]")]
     pub encoder_scale: [f64; 2],
     /// Robot model the controller assumes.
+    #[param(section)]
     pub robot: RobotParams,
     /// Kinematic auxiliary controller (eq 30).
+    #[param(section)]
     pub kinematic: KinematicConfig,
     /// Slip observer (eq 15–19).
+    #[param(section)]
     pub observer: ObserverConfig,
     /// FWNN (eq 38–43, 52).
+    #[param(section)]
     pub fwnn: FwnnConfig,
     /// H∞ law and surface (eq 36, 51).
+    #[param(section)]
     pub robust: RobustConfig,
     /// ASMC baseline.
+    #[param(section)]
     pub asmc: AsmcConfig,
     /// State estimation.
+    #[param(section)]
     pub estimator: EstimatorConfig,
     /// Traction control (slip kept below the tyre's peak).
+    #[param(section)]
     pub traction: TractionConfig,
     /// Reference time scaling while traction-limited.
+    #[param(section)]
     pub time_scale: TimeScaleConfig,
     /// Per-wheel torque limit |τ_k| ≤ torque_limit [N·m]. Always set: there is no unlimited
     /// torque (3 N·m is twice the paper robot's traction limit on a dry floor).
+    #[param(default = 3.0, unit = "N·m", range = "(0, inf)")]
     pub torque_limit: f64,
     /// Largest discrete loop gain G·dt/I of the dynamic loop's feedback (G [N·m/(rad/s)] its
     /// slope on s: 1/(2χ²) + Kπ/(2φ_s), or ASMC's k_d + K̂π/(2φ); I the inertia it acts on: a
     /// wheel that lost grip, I_w, for the encoder-fed laws; the chassis, λ_min(M̄), for the
     /// observer-fed one) [1]; both slopes are scaled down to it at the measured dt (the
     /// switching amplitude is kept). Stable below 2, no sign-alternating mode below 1.
+    #[param(default = 1.2, unit = "1", range = "(0, inf)")]
     pub loop_gain_max: f64,
     /// The observer-fed loop's crossover G/λ_min(M̄) is kept at k_layer / observer_loop_ratio
     /// or below [1] (0: no such bound): measured on the traction model, a crossover near the
     /// observer's layer (400 s⁻¹) and the tyre's slip compliance made a 40 Hz limit cycle.
+    #[param(default = 2.0, unit = "1", range = "[0, inf)")]
     pub observer_loop_ratio: f64,
     /// Torque ramps in linearly over this time after a start or reset [s] (0: no ramp).
+    #[param(default = 0.2, unit = "s", range = "[0, inf)")]
     pub soft_start_s: f64,
     /// Bound of the side-slip angle β the kinematic loop compensates [rad].
+    #[param(default = 0.3, unit = "rad", range = "[0, inf)")]
     pub max_side_slip: f64,
     /// Commanded speed limit [m/s] on |v_c| and every wheel's ground speed; none if absent.
+    #[param(default = None, unit = "m/s", range = "(0, inf)")]
     pub speed_limit: Option<f64>,
     /// Largest dt [s] accepted from sample times (longer gaps are clipped to it).
+    #[param(default = 0.02, unit = "s", range = "(0, inf)")]
     pub dt_max: f64,
     /// Oldest checkpoint [s of sample time] whose slip estimate and integral state are still
     /// used as a warm-start prior after `Controller::load_learned` (learned weights and ASMC
     /// gains are restored at any age). 0 disables the priors.
+    #[param(default = 1.0, unit = "s", range = "[0, inf)")]
     pub warm_start_max_age_s: f64,
-}
-
-impl Default for ControllerConfig {
-    fn default() -> Self {
-        Self {
-            kind: ControllerKind::FwnnSmo,
-            mode: OutputMode::Torque,
-            velocity: VelocityConfig::default(),
-            dt: 1e-3,
-            clock: ClockConfig::default(),
-            encoder_scale: [1.0, 1.0],
-            robot: RobotParams::default(),
-            kinematic: KinematicConfig::default(),
-            observer: ObserverConfig::default(),
-            fwnn: FwnnConfig::default(),
-            robust: RobustConfig::default(),
-            asmc: AsmcConfig::default(),
-            estimator: EstimatorConfig::default(),
-            traction: TractionConfig::default(),
-            time_scale: TimeScaleConfig::default(),
-            torque_limit: 3.0,
-            loop_gain_max: 1.2,
-            observer_loop_ratio: 2.0,
-            soft_start_s: 0.2,
-            max_side_slip: 0.3,
-            speed_limit: None,
-            dt_max: 0.02,
-            warm_start_max_age_s: 1.0,
-        }
-    }
-}
-
-fn pos(name: &str, v: f64) -> Result<(), ConfigError> {
-    if v.is_finite() && v > 0.0 {
-        Ok(())
-    } else {
-        Err(ConfigError::Invalid(format!(
-            "{name} must be finite and > 0, got {v}"
-        )))
-    }
-}
-fn nonneg(name: &str, v: f64) -> Result<(), ConfigError> {
-    if v.is_finite() && v >= 0.0 {
-        Ok(())
-    } else {
-        Err(ConfigError::Invalid(format!(
-            "{name} must be finite and ≥ 0, got {v}"
-        )))
-    }
 }
 
 /// A controller table must not set `dt`: the nominal period has one source of truth, named by
@@ -267,102 +243,29 @@ impl ControllerConfig {
         Ok(c)
     }
 
-    /// Check every value's range.
+    /// Checks every declared range and what ranges cannot say.
     pub fn validate(&self) -> Result<(), ConfigError> {
+        self.check_ranges("")
+            .map_err(|e| ConfigError::Invalid(e.to_string()))?;
+        self.check_relations()
+    }
+
+    /// What the declared ranges cannot say: the nominal period (not a key) is plausible, the
+    /// robot model can be accelerated, the FWNN's dilation box is not empty.
+    pub fn check_relations(&self) -> Result<(), ConfigError> {
         if !(self.dt.is_finite() && (1e-5..=0.1).contains(&self.dt)) {
             return Err(ConfigError::Invalid(format!(
                 "the nominal period must be in [10 µs, 100 ms], got {} s",
                 self.dt
             )));
         }
-        self.clock.validate().map_err(ConfigError::Invalid)?;
-        if !self
-            .encoder_scale
-            .iter()
-            .all(|s| s.is_finite() && (0.5..=2.0).contains(s))
-        {
-            return Err(ConfigError::Invalid(format!(
-                "encoder_scale must be in [0.5, 2], got {:?}",
-                self.encoder_scale
-            )));
-        }
-        pos("dt_max", self.dt_max)?;
-        nonneg("warm_start_max_age_s", self.warm_start_max_age_s)?;
         if !self.robot.is_valid() {
-            return Err(ConfigError::Invalid("robot parameters not physical".into()));
-        }
-        let k = &self.kinematic;
-        nonneg("kinematic.k1", k.k1)?;
-        nonneg("kinematic.k2", k.k2)?;
-        nonneg("kinematic.k3", k.k3)?;
-        nonneg("kinematic.max_dv", k.max_dv)?;
-        nonneg("kinematic.max_dw", k.max_dw)?;
-        let o = &self.observer;
-        nonneg("observer.l_lin", o.l_lin)?;
-        pos("observer.l0", o.l0)?;
-        pos("observer.kappa", o.kappa)?;
-        pos("observer.k_layer", o.k_layer)?;
-        pos("observer.omega_tau_s", o.omega_tau_s)?;
-        nonneg("observer.omega_min", o.omega_min)?;
-        if !(o.i_max.is_finite() && (0.0..1.0).contains(&o.i_max)) {
             return Err(ConfigError::Invalid(
-                "observer.i_max must be in [0, 1)".into(),
+                "robot parameters not physical: the wheel-space inertia M̄ is not positive \
+                 definite"
+                    .into(),
             ));
         }
-        nonneg("observer.report_tau_s", o.report_tau_s)?;
-        nonneg("observer.guard_rel", o.guard_rel)?;
-        nonneg("observer.guard_abs", o.guard_abs)?;
-        self.fwnn.validate().map_err(ConfigError::Invalid)?;
-        let r = &self.robust;
-        pos("robust.chi", r.chi)?;
-        nonneg("robust.k", r.k)?;
-        pos("robust.phi_s", r.phi_s)?;
-        nonneg("robust.n", r.n)?;
-        nonneg("robust.lambda", r.lambda)?;
-        pos("robust.e_i_max", r.e_i_max)?;
-        let a = &self.asmc;
-        nonneg("asmc.k_d", a.k_d)?;
-        nonneg("asmc.k0", a.k0)?;
-        nonneg("asmc.gamma", a.gamma)?;
-        nonneg("asmc.k_max", a.k_max)?;
-        nonneg("asmc.leakage", a.leakage)?;
-        pos("asmc.phi", a.phi)?;
-        let e = &self.estimator;
-        nonneg("estimator.k_theta", e.k_theta)?;
-        nonneg("estimator.k_pos", e.k_pos)?;
-        nonneg("estimator.k_v", e.k_v)?;
-        pos("torque_limit", self.torque_limit)?;
-        pos("loop_gain_max", self.loop_gain_max)?;
-        nonneg("observer_loop_ratio", self.observer_loop_ratio)?;
-        nonneg("soft_start_s", self.soft_start_s)?;
-        nonneg("max_side_slip", self.max_side_slip)?;
-        nonneg("estimator.k_lat", e.k_lat)?;
-        nonneg("estimator.rate_tau_s", e.rate_tau_s)?;
-        if !e.ground_speed_bias.is_finite() || e.ground_speed_bias.abs() > 1.0 {
-            return Err(ConfigError::Invalid(
-                "estimator.ground_speed_bias must be finite, |b| ≤ 1 m/s".into(),
-            ));
-        }
-        nonneg("estimator.v_lat_max", e.v_lat_max)?;
-        let t = &self.traction;
-        if !(t.peak_slip.is_finite() && t.peak_slip > 0.0 && t.peak_slip < 1.0) {
-            return Err(ConfigError::Invalid(
-                "traction.peak_slip must be in (0, 1)".into(),
-            ));
-        }
-        nonneg("traction.omega_margin", t.omega_margin)?;
-        pos("traction.wheel_tau_s", t.wheel_tau_s)?;
-        pos("traction.dob_tau_s", t.dob_tau_s)?;
-        let ts = &self.time_scale;
-        pos("time_scale.slow_rate", ts.slow_rate)?;
-        pos("time_scale.recover_rate", ts.recover_rate)?;
-        nonneg("time_scale.catch_up", ts.catch_up)?;
-        pos("time_scale.catch_up_span_s", ts.catch_up_span_s)?;
-        nonneg("time_scale.max_delay_s", ts.max_delay_s)?;
-        if let Some(v) = self.speed_limit {
-            pos("speed_limit", v)?;
-        }
-        self.velocity.validate().map_err(ConfigError::Invalid)?;
-        Ok(())
+        self.fwnn.check_relations().map_err(ConfigError::Invalid)
     }
 }

@@ -32,46 +32,41 @@ use nalgebra::Vector2;
 use serde::{Deserialize, Serialize};
 use wmr_model::wrap_angle;
 use wmr_model::{measured as sensor_valid, Measurement};
+use wmr_params::Params;
 
-/// Estimator gains.
-#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq)]
+/// State estimation: heading, position and ground speed filtered from the sensors, and the
+/// lateral (side-slip) velocity estimate.
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Params)]
 #[serde(default, deny_unknown_fields)]
 pub struct EstimatorConfig {
     /// Use the filters (false: raw measurements).
+    #[param(default = true)]
     pub enabled: bool,
     /// Heading correction gain k_θ [1/s].
+    #[param(default = 5.0, unit = "1/s", range = "[0, inf)")]
     pub k_theta: f64,
     /// Position correction gain k_p [1/s].
+    #[param(default = 5.0, unit = "1/s", range = "[0, inf)")]
     pub k_pos: f64,
     /// Ground-speed low-pass bandwidth k_v [1/s] (0 or k_v·dt ≥ 1: no filtering).
+    #[param(default = 0.0, unit = "1/s", range = "[0, inf)")]
     pub k_v: f64,
     /// Lateral-velocity integral gain k_lat [1/s²] (0: no lateral estimate).
+    #[param(default = 6.0, unit = "1/s²", range = "[0, inf)")]
     pub k_lat: f64,
     /// Bound of |v̂_lat| [m/s].
+    #[param(default = 0.3, unit = "m/s", range = "[0, inf)")]
     pub v_lat_max: f64,
     /// Time constant of the smoothed yaw rate w̄ [s] (0: none). It feeds only the kinematic
     /// loop's error derivatives in η̇_d, whose M̄ η̇_d feedforward otherwise multiplies the
     /// yaw-rate sensor's white noise by k3 v_r M̄/r per step (measured: 0.01 rad/s of gyro noise
     /// was 0.55 of the 0.68 N·m torque chatter on the lab circle).
+    #[param(default = 0.02, unit = "s", range = "[0, inf)")]
     pub rate_tau_s: f64,
     /// Bias of the ground-speed sensor, subtracted from every sample [m/s] (`wmr-calibrate`
     /// measures it).
+    #[param(default = 0.0, unit = "m/s", range = "[-1, 1]")]
     pub ground_speed_bias: f64,
-}
-
-impl Default for EstimatorConfig {
-    fn default() -> Self {
-        Self {
-            enabled: true,
-            k_theta: 5.0,
-            k_pos: 5.0,
-            k_v: 0.0,
-            k_lat: 6.0,
-            v_lat_max: 0.3,
-            rate_tau_s: 0.02,
-            ground_speed_bias: 0.0,
-        }
-    }
 }
 
 /// Estimated state used by the control law.

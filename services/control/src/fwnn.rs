@@ -15,91 +15,67 @@
 
 use nalgebra::{SMatrix, SVector, Vector2};
 use serde::{Deserialize, Serialize};
+use wmr_params::Params;
 
 /// Largest supported rule count (storage is fixed-size, no heap).
 pub const MAX_RULES: usize = 15;
 /// Number of inputs m.
 pub const N_IN: usize = 8;
 
-/// FWNN structure, initialisation and adaptation gains.
-#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq)]
+/// The fuzzy wavelet neural network (eq 38–43, 52): structure, initialisation and online
+/// adaptation gains of the feedforward that learns the model's error.
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Params)]
 #[serde(default, deny_unknown_fields)]
 pub struct FwnnConfig {
     /// Use the FWNN at all (false: û ≡ 0, for the ablation).
+    #[param(default = true)]
     pub enabled: bool,
     /// Rule count n, 1..=15.
+    #[param(default = 5, unit = "1", range = "[1, 15]")]
     pub rules: usize,
     /// Γ_w [N·m/(rad/s)/s]: learning rate of Ŵ.
+    #[param(default = 20.0, unit = "N·m/(rad/s)/s", range = "[0, inf)")]
     pub gamma_w: f64,
     /// γ_a: learning rate of the dilations â.
+    #[param(default = 0.5, unit = "1", range = "[0, inf)")]
     pub gamma_a: f64,
     /// γ_b: learning rate of the centres b̂.
+    #[param(default = 0.5, unit = "1", range = "[0, inf)")]
     pub gamma_b: f64,
     /// Box bound |Ŵ_jk| ≤ w_max [N·m].
+    #[param(default = 5.0, unit = "N·m", range = "(0, inf)")]
     pub w_max: f64,
     /// Box bound a_min ≤ â_ji ≤ a_max [1].
+    #[param(default = 0.1, unit = "1", range = "[0, inf)")]
     pub a_min: f64,
     /// Box bound a_min ≤ â_ji ≤ a_max [1].
+    #[param(default = 3.0, unit = "1", range = "(0, inf)")]
     pub a_max: f64,
     /// Box bound |b̂_ji| ≤ b_max [1] (scaled input units).
+    #[param(default = 3.0, unit = "1", range = "(0, inf)")]
     pub b_max: f64,
     /// σ-modification leakage on Ŵ [1/s] (0 = the paper's law).
+    #[param(default = 0.0, unit = "1/s", range = "[0, inf)")]
     pub leakage: f64,
     /// Scales of the input groups [e_I [rad], e [rad/s], η_d [rad/s], η̇_d [rad/s²]].
+    #[param(default = [0.01, 0.1, 20.0, 10.0], unit = "rad, rad/s, rad/s, rad/s²", range = "(0, inf)")]
     pub input_scale: [f64; 4],
     /// Initial dilation â [1].
+    #[param(default = 0.7, unit = "1", range = "(0, inf)")]
     pub a0: f64,
     /// Initial centres: rules spread evenly over ±spread on the η_d channels [1].
+    #[param(default = 1.5, unit = "1", range = "[0, inf)")]
     pub spread: f64,
 }
 
-impl Default for FwnnConfig {
-    fn default() -> Self {
-        Self {
-            enabled: true,
-            rules: 5,
-            gamma_w: 20.0,
-            gamma_a: 0.5,
-            gamma_b: 0.5,
-            w_max: 5.0,
-            a_min: 0.1,
-            a_max: 3.0,
-            b_max: 3.0,
-            leakage: 0.0,
-            input_scale: [0.01, 0.1, 20.0, 10.0],
-            a0: 0.7,
-            spread: 1.5,
-        }
-    }
-}
-
 impl FwnnConfig {
-    /// Check ranges.
-    pub fn validate(&self) -> Result<(), String> {
-        if self.rules == 0 || self.rules > MAX_RULES {
+    /// What the declared ranges cannot say: the dilation box is not empty (a_min ≤ a_max).
+    pub fn check_relations(&self) -> Result<(), String> {
+        if self.a_min > self.a_max {
             return Err(format!(
-                "fwnn.rules must be in 1..={MAX_RULES}, got {}",
-                self.rules
+                "fwnn.a_min = {} must be at most fwnn.a_max = {}",
+                self.a_min, self.a_max
             ));
-        }
-        let pos = [self.w_max, self.a_max, self.b_max, self.a0];
-        if pos.iter().any(|v| !v.is_finite() || *v <= 0.0)
-            || self.input_scale.iter().any(|v| !v.is_finite() || *v <= 0.0)
-        {
-            return Err("fwnn bounds, a0 and input_scale must be finite and > 0".into());
-        }
-        let nonneg = [
-            self.gamma_w,
-            self.gamma_a,
-            self.gamma_b,
-            self.leakage,
-            self.a_min,
-            self.spread,
-        ];
-        if nonneg.iter().any(|v| !v.is_finite() || *v < 0.0) || self.a_min > self.a_max {
-            return Err(
-                "fwnn rates, leakage, a_min, spread must be finite and ≥ 0, a_min ≤ a_max".into(),
-            );
         }
         Ok(())
     }

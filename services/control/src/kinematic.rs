@@ -14,34 +14,29 @@
 use nalgebra::Vector2;
 use serde::{Deserialize, Serialize};
 use wmr_model::{Reference, RobotParams, TrackingError};
+use wmr_params::Params;
 
-/// Gains of the kinematic auxiliary controller (eq 30).
-#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq)]
+/// The kinematic auxiliary controller (eq 30): the body speeds that steer the tracking error
+/// to zero.
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Params)]
 #[serde(default, deny_unknown_fields)]
 pub struct KinematicConfig {
     /// k1 [1/s] on the longitudinal error x_e.
+    #[param(default = 50.0, unit = "1/s", range = "[0, inf)")]
     pub k1: f64,
     /// k2 [rad/m²]: w_c gain on v_r y_e.
+    #[param(default = 50.0, unit = "rad/m²", range = "[0, inf)")]
     pub k2: f64,
     /// k3 [1/m]: w_c gain on v_r sin θ_e.
+    #[param(default = 50.0, unit = "1/m", range = "[0, inf)")]
     pub k3: f64,
     /// Bound of the speed correction |k1 x_e| [m/s] (not in the paper; 0: unbounded).
+    #[param(default = 1.0, unit = "m/s", range = "[0, inf)")]
     pub max_dv: f64,
     /// Bound of the yaw-rate correction |k2 v_r y_e + k3 v_r sin θ_e| [rad/s] (not in the
     /// paper; 0: unbounded).
+    #[param(default = 3.0, unit = "rad/s", range = "[0, inf)")]
     pub max_dw: f64,
-}
-
-impl Default for KinematicConfig {
-    fn default() -> Self {
-        Self {
-            k1: 50.0,
-            k2: 50.0,
-            k3: 50.0,
-            max_dv: 1.0,
-            max_dw: 3.0,
-        }
-    }
 }
 
 /// Output of the kinematic loop: desired wheel speeds and their time derivative.

@@ -36,6 +36,7 @@ use nalgebra::Vector2;
 use serde::{Deserialize, Serialize};
 use std::f64::consts::FRAC_PI_2;
 use wmr_model::{eta_of_slip, slip_ratio, RobotParams};
+use wmr_params::Params;
 
 /// Sine saturation (eq 19 with λ = π/(2Δ)): sgn(s) for |s| ≥ Δ, sin(π s/(2Δ)) inside.
 ///
@@ -56,52 +57,46 @@ pub fn sine_sat(s: f64, delta: f64) -> f64 {
     }
 }
 
-/// Observer gains.
-#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq)]
+/// The sliding-mode slip observer (eq 15–19, sine saturation): the slip ratio î of each
+/// wheel from its encoder speed, the motor torque and the model.
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Params)]
 #[serde(default, deny_unknown_fields)]
 pub struct ObserverConfig {
     /// Linear gain L [1/s] of eq 15.
+    #[param(default = 5.0, unit = "1/s", range = "[0, inf)")]
     pub l_lin: f64,
     /// Speed-independent part L₀ of the switching gain [rad/s].
+    #[param(default = 1.0, unit = "rad/s", range = "(0, inf)")]
     pub l0: f64,
     /// Margin κ [1] on the sliding condition L_j > (2r/l)|η_j|.
+    #[param(default = 1.5, unit = "1", range = "(0, inf)")]
     pub kappa: f64,
     /// In-layer linear gain k_layer = L_j π/(2Δ_j) [1/s] of the continuous observer (scheduled
     /// down with the interval, see the module doc).
+    #[param(default = 400.0, unit = "1/s", range = "(0, inf)")]
     pub k_layer: f64,
     /// Time constant of the low-passed |ω_j| used for the schedule [s].
+    #[param(default = 0.2, unit = "s", range = "(0, inf)")]
     pub omega_tau_s: f64,
     /// Below this max(|ω_k|, |η̂_k|) [rad/s] î_k is held (flag HELD_*).
+    #[param(default = 0.5, unit = "rad/s", range = "[0, inf)")]
     pub omega_min: f64,
     /// Bound of the reported |î| [1].
+    #[param(default = 0.95, unit = "1", range = "[0, 1)")]
     pub i_max: f64,
     /// Time constant of the low-pass on the *published* slip estimate [s] (0: none). The
     /// control law always uses the instantaneous î (so η̂ = ĝ has no extra lag).
+    #[param(default = 0.01, unit = "s", range = "[0, inf)")]
     pub report_tau_s: f64,
     /// Health guard (not in the paper): when |ĝ_k − η_k| exceeds guard_rel·|η_k| + guard_abs
     /// [rad/s], η_k = (v ∓ b θ̇)/r from the ground-speed and yaw-rate sensors, the observer has
     /// left its sliding surface (a grip transient beyond its gain) and is re-seeded on the
     /// surface of η_k (0: no guard) [1].
+    #[param(default = 0.2, unit = "1", range = "[0, inf)")]
     pub guard_rel: f64,
     /// Absolute part of the health guard [rad/s].
+    #[param(default = 2.0, unit = "rad/s", range = "[0, inf)")]
     pub guard_abs: f64,
-}
-
-impl Default for ObserverConfig {
-    fn default() -> Self {
-        Self {
-            l_lin: 5.0,
-            l0: 1.0,
-            kappa: 1.5,
-            k_layer: 400.0,
-            omega_tau_s: 0.2,
-            omega_min: 0.5,
-            i_max: 0.95,
-            report_tau_s: 0.01,
-            guard_rel: 0.2,
-            guard_abs: 2.0,
-        }
-    }
 }
 
 /// Output of one observer step.

@@ -17,39 +17,33 @@ use crate::dynamic_loop::{NominalModel, SurfaceState};
 use crate::observer::sine_sat;
 use nalgebra::Vector2;
 use serde::{Deserialize, Serialize};
+use wmr_params::Params;
 
-/// Gains of the robust law and the sliding surface.
-#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq)]
+/// The H∞ robust law and the sliding surface s = e + Λ e_I (eq 36, 51).
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Params)]
 #[serde(default, deny_unknown_fields)]
 pub struct RobustConfig {
     /// Attenuation level χ [√(rad/s / N·m)·…]: gain 1/(2χ²) [N·m/(rad/s)] on s.
+    #[param(default = 0.5, unit = "√(rad/s/N·m)", range = "(0, inf)")]
     pub chi: f64,
     /// Switching gain K [N·m].
+    #[param(default = 1.0, unit = "N·m", range = "[0, inf)")]
     pub k: f64,
     /// Boundary layer φ_s of sat(s, φ_s) [rad/s].
+    #[param(default = 0.5, unit = "rad/s", range = "(0, inf)")]
     pub phi_s: f64,
     /// Integral gain N [N·m/rad] on e_I.
+    #[param(default = 1.0, unit = "N·m/rad", range = "[0, inf)")]
     pub n: f64,
     /// Surface slope Λ [1/s].
+    #[param(default = 10.0, unit = "1/s", range = "[0, inf)")]
     pub lambda: f64,
     /// Anti-windup clamp |e_I| ≤ e_i_max [rad].
+    #[param(default = 5.0, unit = "rad", range = "(0, inf)")]
     pub e_i_max: f64,
     /// Add the nominal-model term M̄(η̇_d + Λe) + C̄(η_d + Λe_I) (not in the paper; ablation).
+    #[param(default = true)]
     pub model_feedforward: bool,
-}
-
-impl Default for RobustConfig {
-    fn default() -> Self {
-        Self {
-            chi: 0.5,
-            k: 1.0,
-            phi_s: 0.5,
-            n: 1.0,
-            lambda: 10.0,
-            e_i_max: 5.0,
-            model_feedforward: true,
-        }
-    }
 }
 
 /// The minimum χ for which s/(2χ²) is stable at period `ts` [s] on inertia `lambda_min`.

@@ -22,55 +22,29 @@
 //! `service.control_period_s`, the scenario from `plant.dt_s`).
 
 use serde::{Deserialize, Serialize};
+use wmr_params::Params;
 
-/// Sample-clock parameters.
-#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq)]
+/// Sample clock: the interval each step integrates over tracks the base's sampling schedule
+/// from the stamps; a stamp off schedule by more than jitter_tolerance periods re-synchronises
+/// it; the tracked period stays within max_drift of `service.control_period_s`.
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Params)]
 #[serde(default, deny_unknown_fields)]
 pub struct ClockConfig {
     /// Track the sampling schedule (false: dt is the raw stamp difference).
+    #[param(default = true)]
     pub enabled: bool,
     /// Largest |residual| of an on-schedule stamp, as a fraction of the period [1] (< 0.5).
+    #[param(default = 0.35, unit = "1", range = "(0, 0.5)")]
     pub jitter_tolerance: f64,
     /// Phase gain α of the clock loop [1] (0 < α ≤ 1; 1: follow every stamp).
+    #[param(default = 0.05, unit = "1", range = "(0, 1]")]
     pub phase_gain: f64,
     /// Period gain β of the clock loop [1] (0: the period stays nominal).
+    #[param(default = 5e-4, unit = "1", range = "[0, 0.25]")]
     pub period_gain: f64,
     /// Largest relative deviation of the tracked period from the nominal one [1].
+    #[param(default = 0.02, unit = "1", range = "[0, 0.5)")]
     pub max_drift: f64,
-}
-
-impl Default for ClockConfig {
-    fn default() -> Self {
-        Self {
-            enabled: true,
-            jitter_tolerance: 0.35,
-            phase_gain: 0.05,
-            period_gain: 5e-4,
-            max_drift: 0.02,
-        }
-    }
-}
-
-impl ClockConfig {
-    /// Check the ranges.
-    pub fn validate(&self) -> Result<(), String> {
-        if !(self.jitter_tolerance.is_finite()
-            && self.jitter_tolerance > 0.0
-            && self.jitter_tolerance < 0.5)
-        {
-            return Err("clock.jitter_tolerance must be in (0, 0.5)".into());
-        }
-        if !(self.phase_gain.is_finite() && self.phase_gain > 0.0 && self.phase_gain <= 1.0) {
-            return Err("clock.phase_gain must be in (0, 1]".into());
-        }
-        if !(self.period_gain.is_finite() && (0.0..=0.25).contains(&self.period_gain)) {
-            return Err("clock.period_gain must be in [0, 0.25]".into());
-        }
-        if !(self.max_drift.is_finite() && (0.0..0.5).contains(&self.max_drift)) {
-            return Err("clock.max_drift must be in [0, 0.5)".into());
-        }
-        Ok(())
-    }
 }
 
 /// One step's interval.

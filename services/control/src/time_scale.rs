@@ -17,36 +17,32 @@
 
 use serde::{Deserialize, Serialize};
 use wmr_model::{wrap_angle, Reference};
+use wmr_params::Params;
 
-/// Time-scaling parameters.
-#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq)]
+/// Reference time scaling while traction control limits: the reference's progress rate σ
+/// falls at slow_rate, recovers at recover_rate and catches up at up to (1 + catch_up)×, the
+/// delay never beyond max_delay_s.
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Params)]
 #[serde(default, deny_unknown_fields)]
 pub struct TimeScaleConfig {
     /// Slow the reference when traction control limits (false: track the reference as given).
+    #[param(default = true)]
     pub enabled: bool,
     /// Rate at which σ falls while limited [1/s].
+    #[param(default = 4.0, unit = "1/s", range = "(0, inf)")]
     pub slow_rate: f64,
     /// Rate at which σ rises otherwise [1/s].
+    #[param(default = 0.5, unit = "1/s", range = "(0, inf)")]
     pub recover_rate: f64,
     /// Largest σ − 1 while catching up [1].
+    #[param(default = 0.3, unit = "1", range = "[0, inf)")]
     pub catch_up: f64,
     /// Delay below which the catch-up rate is reduced (∝ √d) [s].
+    #[param(default = 0.2, unit = "s", range = "(0, inf)")]
     pub catch_up_span_s: f64,
     /// Largest delay [s].
+    #[param(default = 3.0, unit = "s", range = "[0, inf)")]
     pub max_delay_s: f64,
-}
-
-impl Default for TimeScaleConfig {
-    fn default() -> Self {
-        Self {
-            enabled: true,
-            slow_rate: 4.0,
-            recover_rate: 0.5,
-            catch_up: 0.3,
-            catch_up_span_s: 0.2,
-            max_delay_s: 3.0,
-        }
-    }
 }
 
 /// Capacity of [`ReferenceHistory`] (4.1 s at 1 kHz).

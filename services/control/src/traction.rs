@@ -22,34 +22,30 @@
 
 use nalgebra::Vector2;
 use serde::{Deserialize, Serialize};
+use wmr_params::Params;
 
-/// Traction-control parameters.
-#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq)]
+/// Traction control (docs/traction-model.md): each wheel's slip kept within ±peak_slip (widened
+/// by omega_margin) by a wheel-speed loop of time constant wheel_tau_s on a ground-torque
+/// observer (dob_tau_s).
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Params)]
 #[serde(default, deny_unknown_fields)]
 pub struct TractionConfig {
     /// Limit the wheels' slip (false: the law's torque passes unchanged).
+    #[param(default = true)]
     pub enabled: bool,
     /// Largest |slip| the wheels are allowed, just below the tyre's force peak [1] (the magic
     /// formula with B = 10, C = 1.9 peaks at |i| = tan(π/(2C))/B ≈ 0.109).
+    #[param(default = 0.08, unit = "1", range = "(0, 1)")]
     pub peak_slip: f64,
     /// Widening of the allowed wheel-speed window [rad/s] (lets a robot start from rest).
+    #[param(default = 0.5, unit = "rad/s", range = "[0, inf)")]
     pub omega_margin: f64,
     /// Time constant T_w of the wheel-speed loop that holds a wheel at the window's edge [s].
+    #[param(default = 0.01, unit = "s", range = "(0, inf)")]
     pub wheel_tau_s: f64,
     /// Time constant of the ground-torque disturbance observer's low-pass [s].
+    #[param(default = 0.01, unit = "s", range = "(0, inf)")]
     pub dob_tau_s: f64,
-}
-
-impl Default for TractionConfig {
-    fn default() -> Self {
-        Self {
-            enabled: true,
-            peak_slip: 0.08,
-            omega_margin: 0.5,
-            wheel_tau_s: 0.01,
-            dob_tau_s: 0.01,
-        }
-    }
 }
 
 /// What traction control did to one step's torque.

@@ -49,6 +49,7 @@
 
 use nalgebra::Vector2;
 use serde::{Deserialize, Serialize};
+use wmr_params::Params;
 
 /// What the controller outputs.
 #[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq, Hash, Default)]
@@ -84,75 +85,37 @@ pub enum VelocityLaw {
     OpenLoop,
 }
 
-/// The velocity output's law and caps (`[controller.velocity]`).
-#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq)]
+/// Velocity output (`mode = "velocity"` only): slip-compensated wheel-speed set-points for a
+/// base with its own wheel-speed loop, ω_d = η_d / (1 − î), capped. The compensation acts only
+/// with traction control off (slip that costs no force, as in the paper's model); with traction
+/// control on (the default) the set-points are instead held in the window the tyre's peak slip
+/// allows (docs/control.md, "Velocity output mode").
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Params)]
 #[serde(default, deny_unknown_fields)]
 pub struct VelocityConfig {
-    /// Which law makes the wheel speeds.
+    /// Which law makes the wheel speeds: `"compensated"` (ω_d = c(î) η_d from the kinematic
+    /// loop) or `"open-loop"` (diff_drive_controller's ω = (v_r ∓ b w_r)/r from the reference
+    /// twist: no feedback, no compensation; the baseline).
+    #[param(default = VelocityLaw::Compensated)]
     pub law: VelocityLaw,
     /// Cap c_max ≥ 1 on the compensation factor 1/(1 − î) [1] (and 1/c_max its floor, in a
     /// braking skid): slip beyond 1 − 1/c_max is not compensated.
+    #[param(default = 2.0, unit = "1", range = "[1, inf)")]
     pub max_compensation: f64,
     /// Cap ω_max on every commanded |ω_d| [rad/s].
+    #[param(default = 50.0, unit = "rad/s", range = "(0, inf)")]
     pub max_wheel_speed: f64,
     /// Cap α_max on every commanded |ω̇_d| [rad/s²] (0: no rate limit).
+    #[param(default = 2000.0, unit = "rad/s²", range = "[0, inf)")]
     pub max_wheel_accel: f64,
     /// Time constant of the low-pass on the slip estimate the compensation uses [s] (0: none).
+    #[param(default = 0.005, unit = "s", range = "[0, inf)")]
     pub slip_tau_s: f64,
     /// Step δ [1] of the slip estimate that the low-pass lets through at once: of a change
     /// larger than δ (a wheel onto a slippery floor) all but δ is taken in the same step, and
     /// only the last δ is filtered (0: everything filtered).
+    #[param(default = 0.005, unit = "1", range = "[0, 1)")]
     pub slip_jump: f64,
-}
-
-impl Default for VelocityConfig {
-    fn default() -> Self {
-        Self {
-            law: VelocityLaw::Compensated,
-            max_compensation: 2.0,
-            max_wheel_speed: 50.0,
-            max_wheel_accel: 2000.0,
-            slip_tau_s: 0.005,
-            slip_jump: 0.005,
-        }
-    }
-}
-
-impl VelocityConfig {
-    /// Check every value.
-    pub fn validate(&self) -> Result<(), String> {
-        if !(self.max_compensation.is_finite() && self.max_compensation >= 1.0) {
-            return Err(format!(
-                "velocity.max_compensation must be finite and ≥ 1, got {}",
-                self.max_compensation
-            ));
-        }
-        if !(self.max_wheel_speed.is_finite() && self.max_wheel_speed > 0.0) {
-            return Err(format!(
-                "velocity.max_wheel_speed must be finite and > 0 rad/s, got {}",
-                self.max_wheel_speed
-            ));
-        }
-        if !(self.max_wheel_accel.is_finite() && self.max_wheel_accel >= 0.0) {
-            return Err(format!(
-                "velocity.max_wheel_accel must be finite and ≥ 0 rad/s², got {}",
-                self.max_wheel_accel
-            ));
-        }
-        if !(self.slip_tau_s.is_finite() && self.slip_tau_s >= 0.0) {
-            return Err(format!(
-                "velocity.slip_tau_s must be finite and ≥ 0 s, got {}",
-                self.slip_tau_s
-            ));
-        }
-        if !(self.slip_jump.is_finite() && (0.0..1.0).contains(&self.slip_jump)) {
-            return Err(format!(
-                "velocity.slip_jump must be finite and in [0, 1), got {}",
-                self.slip_jump
-            ));
-        }
-        Ok(())
-    }
 }
 
 /// First-order low-pass on the slip estimate î [1] the compensation uses, exact in the
@@ -491,7 +454,8 @@ mod tests {
 
     #[test]
     fn bad_caps_are_refused() {
-        assert!(cfg().validate().is_ok());
+        use wmr_params::Params;
+        assert!(cfg().check_ranges("velocity").is_ok());
         for bad in [
             VelocityConfig {
                 max_compensation: 0.9,
@@ -518,7 +482,7 @@ mod tests {
                 ..cfg()
             },
         ] {
-            assert!(bad.validate().is_err(), "{bad:?}");
+            assert!(bad.check_ranges("velocity").is_err(), "{bad:?}");
         }
     }
 }

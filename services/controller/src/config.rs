@@ -6,93 +6,93 @@
 //! limit). `services/controller/config/default.toml` is the documented default.
 
 use std::path::{Path, PathBuf};
+use wmr_params::Params;
 
 use serde::{Deserialize, Serialize};
 use wmr_control::ControllerConfig;
 use wmr_protocol::Limits;
 
-/// `[service]` section.
-#[derive(Debug, Clone, Serialize, Deserialize)]
+/// What the service itself does: the robots it serves, its rates, the sensor watchdog, the
+/// handling of references and the FWNN checkpoints.
+#[derive(Debug, Clone, Serialize, Deserialize, Params)]
 #[serde(default, deny_unknown_fields)]
 pub struct ServiceSettings {
     /// Robot ids served by this process.
+    #[param(default = vec!["r1".to_string()])]
     pub robots: Vec<String>,
     /// Nominal control period [s] (the base's sensor period).
+    #[param(default = 0.001, unit = "s", range = "[1e-5, 0.1]")]
     pub control_period_s: f64,
     /// Sensor watchdog: safe-stop after this many control periods without a sample [1].
+    #[param(default = 5, unit = "1", range = "[1, inf)")]
     pub watchdog_periods: u32,
     /// A reference older than this is stale [s, sensor clock].
+    #[param(default = 0.1, unit = "s", range = "(0, inf)")]
     pub reference_stale_s: f64,
     /// At start, wait at most this long for the first reference before taking sensor samples
     /// [s, wall clock] (a restarted controller then resumes with the planner's window).
+    #[param(default = 0.5, unit = "s", range = "[0, 10]")]
     pub reference_wait_s: f64,
     /// A stale reference's speed is ramped to zero over this time [s].
+    #[param(default = 0.5, unit = "s", range = "(0, inf)")]
     pub reference_ramp_s: f64,
     /// Publish the status every this many accepted sensor samples (and on mode changes) [1].
+    #[param(default = 20, unit = "1", range = "[1, inf)")]
     pub status_every: u32,
     /// Directory of FWNN checkpoints (`<robot>.fwnn.json`); empty disables checkpoints.
+    #[param(default = PathBuf::new())]
     pub checkpoint_dir: PathBuf,
     /// Checkpoint period [s, wall clock]; a checkpoint is also written at shutdown.
+    #[param(default = 1.0, unit = "s", range = "(0, inf)")]
     pub checkpoint_period_s: f64,
     /// A sensor sample that waited longer than this beyond the fastest arrival (a backlog
     /// after the controller was frozen) is dropped unanswered [s]; 0 disables the check.
     /// Judged only for a base whose clock runs at wall-clock rate (`sample_age.rs`).
+    #[param(default = 0.02, unit = "s", range = "[0, 10]")]
     pub max_sample_age_s: f64,
     /// A reference stamped further than this ahead of the robot's clock is refused [s]
     /// (at least the planner's horizon).
+    #[param(default = 2.0, unit = "s", range = "(0, inf)")]
     pub reference_max_lead_s: f64,
     /// References accepted per accepted sensor sample at most, over a burst of
     /// `reference_burst` [1]: the budget follows the robot's own clock (a lockstep simulator
     /// ten times faster than real time gets ten times the references a second); beyond it,
     /// references are dropped before taking the robot's lock (counted, logged rate-limited).
+    #[param(default = 4.0, unit = "1", range = "(0, inf)")]
     pub references_per_sample: f64,
     /// Burst size of the reference rate limit (a planner's first horizon comes at once) [1].
+    #[param(default = 8192, unit = "1", range = "[1, inf)")]
     pub reference_burst: u32,
     /// Config queries answered per second at most (burst of 10) [1/s].
+    #[param(default = 20.0, unit = "1/s", range = "(0, inf)")]
     pub query_rate_max: f64,
     /// The watchdog thread woke this much later than due: the process was frozen or
     /// starved; counted and logged [s].
+    #[param(default = 0.05, unit = "s", range = "(0, inf)")]
     pub stall_s: f64,
     /// Real-time options (`SCHED_FIFO`, `mlockall`, CPU affinity; `wmr_link::realtime`),
     /// applied to every thread once the service runs; off by default. The watchdog thread
     /// runs one priority above (at 10 when the priority is 0).
+    #[param(section)]
     pub realtime: wmr_link::realtime::Realtime,
 }
 
-impl Default for ServiceSettings {
-    fn default() -> Self {
-        ServiceSettings {
-            robots: vec!["r1".to_string()],
-            control_period_s: 0.001,
-            watchdog_periods: 5,
-            reference_stale_s: 0.1,
-            reference_ramp_s: 0.5,
-            reference_wait_s: 0.5,
-            status_every: 20,
-            checkpoint_dir: PathBuf::new(),
-            checkpoint_period_s: 1.0,
-            max_sample_age_s: 0.02,
-            reference_max_lead_s: 2.0,
-            references_per_sample: 4.0,
-            reference_burst: 8192,
-            query_rate_max: 20.0,
-            stall_s: 0.05,
-            realtime: wmr_link::realtime::Realtime::default(),
-        }
-    }
-}
-
-/// The whole configuration file.
-#[derive(Debug, Clone, Default, Serialize, Deserialize)]
+/// The controller service's configuration: one TOML file, `[service]`, `[limits]`,
+/// `[controller]` and `[ros2]`.
+#[derive(Debug, Clone, Serialize, Deserialize, Params)]
 #[serde(default, deny_unknown_fields)]
 pub struct ServiceConfig {
     /// `[service]`.
+    #[param(section)]
     pub service: ServiceSettings,
     /// `[limits]`.
+    #[param(section)]
     pub limits: Limits,
     /// `[controller]`.
+    #[param(section)]
     pub controller: ControllerConfig,
     /// `[ros2]`: the ROS 2 profile (off by default).
+    #[param(section)]
     pub ros2: crate::ros2::Ros2Settings,
 }
 
@@ -168,15 +168,15 @@ impl ServiceConfig {
         Ok(config)
     }
 
-    /// Checks the values a TOML parser cannot.
+    /// Checks every declared range, then what ranges cannot say: robot ids, the ROS 2
+    /// profile's names, the controller's relations.
     pub fn validate(&self) -> Result<(), ConfigError> {
+        self.check_ranges("")
+            .map_err(|e| ConfigError::Invalid(e.to_string()))?;
         let s = &self.service;
         self.ros2
             .check(&s.robots, self.controller.mode)
             .map_err(ConfigError::Invalid)?;
-        s.realtime
-            .validate()
-            .map_err(|e| ConfigError::Invalid(format!("service.realtime: {e}")))?;
         if s.robots.is_empty() {
             return Err(ConfigError::Invalid("service.robots is empty".into()));
         }
@@ -190,43 +190,6 @@ impl ServiceConfig {
         if sorted.len() != s.robots.len() {
             return Err(ConfigError::Invalid("service.robots has duplicates".into()));
         }
-        let positive = [
-            ("service.control_period_s", s.control_period_s),
-            ("service.reference_stale_s", s.reference_stale_s),
-            ("service.reference_ramp_s", s.reference_ramp_s),
-            ("service.checkpoint_period_s", s.checkpoint_period_s),
-            ("service.reference_max_lead_s", s.reference_max_lead_s),
-            ("service.references_per_sample", s.references_per_sample),
-            ("service.query_rate_max", s.query_rate_max),
-            ("service.stall_s", s.stall_s),
-        ];
-        if !(s.max_sample_age_s.is_finite() && (0.0..=10.0).contains(&s.max_sample_age_s)) {
-            return Err(ConfigError::Invalid(format!(
-                "service.max_sample_age_s = {} must be in [0, 10] (0 disables)",
-                s.max_sample_age_s
-            )));
-        }
-        if s.reference_burst == 0 {
-            return Err(ConfigError::Invalid(
-                "service.reference_burst must be >= 1".into(),
-            ));
-        }
-        if !(s.reference_wait_s.is_finite() && (0.0..=10.0).contains(&s.reference_wait_s)) {
-            return Err(ConfigError::Invalid(format!(
-                "service.reference_wait_s = {} must be in [0, 10]",
-                s.reference_wait_s
-            )));
-        }
-        for (name, v) in positive {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(ConfigError::Invalid(format!("{name} = {v} must be > 0")));
-            }
-        }
-        if s.watchdog_periods == 0 || s.status_every == 0 {
-            return Err(ConfigError::Invalid(
-                "service.watchdog_periods and service.status_every must be >= 1".into(),
-            ));
-        }
         if self.controller.dt != s.control_period_s {
             return Err(ConfigError::Invalid(format!(
                 "controller period {} s differs from service.control_period_s = {} s",
@@ -234,9 +197,8 @@ impl ServiceConfig {
             )));
         }
         self.controller
-            .validate()
-            .map_err(|e| ConfigError::Invalid(format!("controller: {e}")))?;
-        Ok(())
+            .check_relations()
+            .map_err(|e| ConfigError::Invalid(format!("controller: {e}")))
     }
 
     /// Sensor watchdog time [s].

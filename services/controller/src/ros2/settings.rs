@@ -7,6 +7,7 @@
 //! it is.
 
 use serde::{Deserialize, Serialize};
+use wmr_params::Params;
 
 /// How ROS 2 topics appear on Zenoh.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -62,90 +63,84 @@ impl CommandInterface {
     }
 }
 
-/// `[ros2]` section.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+/// The ROS 2 profile (docs/ros2.md): serve one robot over ROS 2 topics as well, for a base
+/// that speaks ROS 2 through rmw_zenoh or zenoh-bridge-ros2dds. Off by default.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Params)]
 #[serde(default, deny_unknown_fields)]
 pub struct Ros2Settings {
     /// Serve `robot` over ROS 2 topics as well as over the native keys.
+    #[param(default = false)]
     pub enabled: bool,
     /// The robot id (one of `service.robots`) the ROS 2 robot is served as.
+    #[param(default = "r1".into())]
     pub robot: String,
     /// Key format on Zenoh.
+    #[param(default = KeyFormat::RmwZenoh)]
     pub key_format: KeyFormat,
     /// ROS domain id (`ROS_DOMAIN_ID`; rmw_zenoh's key prefix).
+    #[param(default = 0, unit = "1", range = "[0, 232]")]
     pub domain_id: u32,
     /// The robot's ROS namespace (`""` or e.g. `"/bot1"`); relative topic names resolve in it.
+    #[param(default = String::new())]
     pub namespace: String,
     /// `zenoh-bridge-ros2dds` only: the bridge's `namespace` setting (`"/"` for none).
+    #[param(default = "/".into())]
     pub bridge_namespace: String,
     /// Name of the left wheel's joint in `sensor_msgs/JointState` and of the first entry of
     /// the command array (the ros2_control controller's `joints` order: left, right).
+    #[param(default = "left_wheel_joint".into())]
     pub left_joint: String,
     /// Name of the right wheel's joint.
+    #[param(default = "right_wheel_joint".into())]
     pub right_joint: String,
     /// `sensor_msgs/msg/JointState` in: wheel speeds [rad/s] (and efforts [N·m] when
     /// present). Each one is a control step: its header stamp is the sample time.
+    #[param(default = "joint_states".into())]
     pub joint_states_topic: String,
     /// `sensor_msgs/msg/Imu` in: yaw rate (angular_velocity.z) [rad/s].
+    #[param(default = "imu".into())]
     pub imu_topic: String,
     /// `nav_msgs/msg/Odometry` in, from localisation: pose in the `odom` frame and the
     /// forward speed twist.linear.x [m/s] in `base_link`.
+    #[param(default = "odom".into())]
     pub odom_topic: String,
     /// `geometry_msgs/msg/TwistStamped` in: the reference twist (as a Nav2 local planner
     /// sends it), integrated into a unicycle reference from the robot's pose.
+    #[param(default = "cmd_vel".into())]
     pub cmd_vel_topic: String,
     /// A reference twist older than this is taken as zero (the robot's reference stops), as
     /// `diff_drive_controller`'s `cmd_vel_timeout` [s, robot clock].
+    #[param(default = 0.5, unit = "s", range = "(0, inf)")]
     pub cmd_vel_timeout_s: f64,
     /// The command interface the base's ros2_control controller takes.
+    #[param(default = CommandInterface::Effort)]
     pub command_interface: CommandInterface,
     /// `std_msgs/msg/Float64MultiArray` out: the command, `[left, right]` (torques [N·m] or
     /// wheel speeds [rad/s], by `command_interface`).
+    #[param(default = "wheel_effort_controller/commands".into())]
     pub command_topic: String,
     /// `std_msgs/msg/Float64MultiArray` out: the slip estimate `[î_l, î_r, v̂_lat]`
     /// (slip ratios [1], lateral speed [m/s]).
+    #[param(default = "wmr/slip".into())]
     pub slip_topic: String,
     /// `nav_msgs/msg/Odometry` out: odometry from the slip-corrected wheel speeds
     /// η̂ = (1 − î) ω.
+    #[param(default = "wmr/odom".into())]
     pub corrected_odom_topic: String,
     /// `diagnostic_msgs/msg/DiagnosticArray` out: the controller's status (mode, reason,
     /// tracking errors, counters) at the status rate (`service.status_every`).
+    #[param(default = "diagnostics".into())]
     pub diagnostics_topic: String,
     /// Frame of the odometry pose (REP-105).
+    #[param(default = "odom".into())]
     pub odom_frame: String,
     /// Frame of the robot body (REP-105).
+    #[param(default = "base_link".into())]
     pub base_frame: String,
     /// Input stamps further apart than this do not make one sample: an Imu or Odometry
     /// older than this against the JointState is left out (its bits cleared) [s].
+    #[param(default = 0.05, unit = "s", range = "(0, inf)")]
     pub max_input_skew_s: f64,
-}
-
-impl Default for Ros2Settings {
-    fn default() -> Self {
-        Ros2Settings {
-            enabled: false,
-            robot: "r1".into(),
-            key_format: KeyFormat::RmwZenoh,
-            domain_id: 0,
-            namespace: String::new(),
-            bridge_namespace: "/".into(),
-            left_joint: "left_wheel_joint".into(),
-            right_joint: "right_wheel_joint".into(),
-            joint_states_topic: "joint_states".into(),
-            imu_topic: "imu".into(),
-            odom_topic: "odom".into(),
-            cmd_vel_topic: "cmd_vel".into(),
-            cmd_vel_timeout_s: 0.5,
-            command_interface: CommandInterface::Effort,
-            command_topic: "wheel_effort_controller/commands".into(),
-            slip_topic: "wmr/slip".into(),
-            corrected_odom_topic: "wmr/odom".into(),
-            diagnostics_topic: "diagnostics".into(),
-            odom_frame: "odom".into(),
-            base_frame: "base_link".into(),
-            max_input_skew_s: 0.05,
-        }
-    }
 }
 
 impl Ros2Settings {
@@ -186,14 +181,6 @@ impl Ros2Settings {
         }
         if self.left_joint.is_empty() || self.left_joint == self.right_joint {
             return Err("ros2.left_joint and ros2.right_joint must be two names".into());
-        }
-        for (key, v) in [
-            ("cmd_vel_timeout_s", self.cmd_vel_timeout_s),
-            ("max_input_skew_s", self.max_input_skew_s),
-        ] {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(format!("ros2.{key} = {v} must be > 0"));
-            }
         }
         for t in [
             &self.joint_states_topic,

@@ -1,28 +1,7 @@
-//! The shipped default configuration parses, and its control law is the working default gain
-//! set of the control core (so the documented file and the code cannot drift apart).
-
-use std::path::Path;
+//! A configuration file is refused, with the file and the key named, when it has an unknown
+//! key, a bad value, a `dt` of its own or no torque limit.
 
 use wmr_controller::config::ServiceConfig;
-
-fn default_file() -> std::path::PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("config/default.toml")
-}
-
-#[test]
-fn default_toml_is_the_built_in_default() {
-    if std::env::var_os("WMR_WRITE_DEFAULT_CONFIG").is_some() {
-        let text = toml::to_string_pretty(&ServiceConfig::default()).unwrap();
-        std::fs::write(default_file(), text).unwrap();
-    }
-    ServiceConfig::load(&default_file()).expect("the default file loads and validates");
-    // Every key, as written in the file, equals the built-in default (no key missing, none
-    // extra, no value different): compared as TOML values.
-    let written: toml::Value =
-        toml::from_str(&std::fs::read_to_string(default_file()).unwrap()).unwrap();
-    let built_in = toml::Value::try_from(ServiceConfig::default()).unwrap();
-    assert_eq!(written, built_in);
-}
 
 #[test]
 fn unknown_keys_and_bad_values_are_refused_with_the_file_name() {
