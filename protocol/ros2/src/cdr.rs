@@ -134,6 +134,14 @@ impl CdrWriter {
         Self { buf }
     }
 
+    /// A writer over `buf`'s storage (its contents dropped): a payload written again and
+    /// again into the same buffer allocates nothing once the buffer is large enough.
+    pub fn reusing(mut buf: Vec<u8>) -> Self {
+        buf.clear();
+        buf.extend_from_slice(&ENCAPSULATION_CDR_LE);
+        Self { buf }
+    }
+
     /// Pads with zeros so the next byte's body offset is a multiple of `n`.
     fn align(&mut self, n: usize) {
         let body = self.buf.len() - ENCAPSULATION_CDR_LE.len();
@@ -327,6 +335,19 @@ impl<'a> CdrReader<'a> {
 
     /// `string`.
     pub fn read_string(&mut self) -> Result<String, CdrError> {
+        Ok(self.read_str()?.to_owned())
+    }
+
+    /// `string`, into `out`'s storage (no allocation when it is large enough).
+    pub fn read_string_into(&mut self, out: &mut String) -> Result<(), CdrError> {
+        let s = self.read_str()?;
+        out.clear();
+        out.push_str(s);
+        Ok(())
+    }
+
+    /// `string`, borrowed from the payload.
+    fn read_str(&mut self) -> Result<&'a str, CdrError> {
         let offset = self.pos;
         let n = self.read_u32()?;
         if n == 0 {
@@ -349,7 +370,7 @@ impl<'a> CdrReader<'a> {
         }
         let s = std::str::from_utf8(text).map_err(|_| CdrError::InvalidUtf8 { offset })?;
         self.pos += n;
-        Ok(s.to_owned())
+        Ok(s)
     }
 
     /// `float64[N]`.
@@ -369,6 +390,29 @@ impl<'a> CdrReader<'a> {
             out.push(self.read_f64()?);
         }
         Ok(out)
+    }
+
+    /// `float64[]`, into `out`'s storage.
+    pub fn read_f64_seq_into(&mut self, out: &mut Vec<f64>) -> Result<(), CdrError> {
+        let n = self.read_len(8)?;
+        out.clear();
+        for _ in 0..n {
+            out.push(self.read_f64()?);
+        }
+        Ok(())
+    }
+
+    /// `string[]`, into `out`'s storage (its strings' too).
+    pub fn read_string_seq_into(&mut self, out: &mut Vec<String>) -> Result<(), CdrError> {
+        let n = self.read_len(5)?;
+        out.truncate(n);
+        for i in 0..n {
+            match out.get_mut(i) {
+                Some(s) => self.read_string_into(s)?,
+                None => out.push(self.read_string()?),
+            }
+        }
+        Ok(())
     }
 
     /// `string[]` (each string takes at least 5 bytes: its count and NUL).

@@ -43,6 +43,29 @@ pub trait RosMessage: Sized {
         r.finish()?;
         Ok(m)
     }
+
+    /// Reads the fields into `self`, reusing its strings' and sequences' storage where the
+    /// type says how (the default reads a new value).
+    fn read_cdr_into(&mut self, r: &mut CdrReader<'_>) -> Result<(), CdrError> {
+        *self = Self::read_cdr(r)?;
+        Ok(())
+    }
+
+    /// Decodes a whole payload into `self` (see [`RosMessage::read_cdr_into`]); on an error
+    /// `self` holds a partly read message.
+    fn decode_into(&mut self, payload: &[u8]) -> Result<(), CdrError> {
+        let mut r = CdrReader::new(payload)?;
+        self.read_cdr_into(&mut r)?;
+        r.finish()
+    }
+
+    /// The whole payload, written into `out`'s storage (no allocation once it is large
+    /// enough).
+    fn to_cdr_into(&self, out: &mut Vec<u8>) {
+        let mut w = CdrWriter::reusing(std::mem::take(out));
+        self.write_cdr(&mut w);
+        *out = w.finish();
+    }
 }
 
 /// `builtin_interfaces/msg/Time`: a ROS time, seconds and nanoseconds since the clock's
@@ -103,6 +126,10 @@ impl RosMessage for Header {
             stamp: Time::read_cdr(r)?,
             frame_id: r.read_string()?,
         })
+    }
+    fn read_cdr_into(&mut self, r: &mut CdrReader<'_>) -> Result<(), CdrError> {
+        self.stamp = Time::read_cdr(r)?;
+        r.read_string_into(&mut self.frame_id)
     }
 }
 
@@ -367,6 +394,11 @@ impl RosMessage for TwistStamped {
             twist: Twist::read_cdr(r)?,
         })
     }
+    fn read_cdr_into(&mut self, r: &mut CdrReader<'_>) -> Result<(), CdrError> {
+        self.header.read_cdr_into(r)?;
+        self.twist = Twist::read_cdr(r)?;
+        Ok(())
+    }
 }
 
 /// `sensor_msgs/msg/Imu`: orientation, angular velocity [rad/s] and linear acceleration
@@ -426,6 +458,16 @@ impl RosMessage for Imu {
             linear_acceleration_covariance: r.read_f64_array()?,
         })
     }
+    fn read_cdr_into(&mut self, r: &mut CdrReader<'_>) -> Result<(), CdrError> {
+        self.header.read_cdr_into(r)?;
+        self.orientation = Quaternion::read_cdr(r)?;
+        self.orientation_covariance = r.read_f64_array()?;
+        self.angular_velocity = Vector3::read_cdr(r)?;
+        self.angular_velocity_covariance = r.read_f64_array()?;
+        self.linear_acceleration = Vector3::read_cdr(r)?;
+        self.linear_acceleration_covariance = r.read_f64_array()?;
+        Ok(())
+    }
 }
 
 /// `sensor_msgs/msg/JointState`: per-joint position, velocity and effort. For a wheel
@@ -464,6 +506,13 @@ impl RosMessage for JointState {
             effort: r.read_f64_seq()?,
         })
     }
+    fn read_cdr_into(&mut self, r: &mut CdrReader<'_>) -> Result<(), CdrError> {
+        self.header.read_cdr_into(r)?;
+        r.read_string_seq_into(&mut self.name)?;
+        r.read_f64_seq_into(&mut self.position)?;
+        r.read_f64_seq_into(&mut self.velocity)?;
+        r.read_f64_seq_into(&mut self.effort)
+    }
 }
 
 /// `nav_msgs/msg/Odometry`: the pose of `child_frame_id` (usually `base_link`) in
@@ -495,6 +544,13 @@ impl RosMessage for Odometry {
             pose: PoseWithCovariance::read_cdr(r)?,
             twist: TwistWithCovariance::read_cdr(r)?,
         })
+    }
+    fn read_cdr_into(&mut self, r: &mut CdrReader<'_>) -> Result<(), CdrError> {
+        self.header.read_cdr_into(r)?;
+        r.read_string_into(&mut self.child_frame_id)?;
+        self.pose = PoseWithCovariance::read_cdr(r)?;
+        self.twist = TwistWithCovariance::read_cdr(r)?;
+        Ok(())
     }
 }
 

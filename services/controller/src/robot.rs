@@ -1,30 +1,36 @@
-//! The control loop of one robot, without any network: bytes in, bytes out.
+//! The control loop of one robot, without any network and without any kind of base: typed
+//! messages in, typed messages out.
 //!
 //! [`RobotLoop`] owns everything one robot needs (controller, sequence guards, reference
-//! track, mode, counters, output buffers). The Zenoh layer (`server.rs`) feeds it payloads and
-//! publishes what it returns. Keeping this free of I/O makes every safety rule (reject and
-//! count bad input, watchdog, stale reference, numerical faults) testable without a network,
-//! and keeps the hot path to decode → validate → step → encode with no allocation after the
-//! first sample (the output buffers are reused).
+//! track, mode, counters). A kind of base (`crate::base`: the wmr wire protocol, the ROS 2
+//! profile) decodes its payloads into [`SensorSample`]s and [`ReferenceSample`]s and encodes
+//! the [`Outgoing`] messages into its own; the Zenoh layer (`server.rs`) moves the bytes.
+//! Keeping this free of I/O makes every safety rule (reject and count bad input, watchdog,
+//! stale reference, numerical faults) testable without a network, and keeps the hot path to
+//! validate → step with no allocation.
 //!
-//! One file (~450 lines) on purpose: the handlers share one state machine (mode, sequence
-//! guards, buffers) whose rules read best side by side; its tests are in `robot_tests.rs`.
+//! One file on purpose: the handlers share one state machine (mode, sequence guards) whose
+//! rules read best side by side; its tests are in `robot_tests.rs`.
 
 use std::time::{Duration, Instant};
 
 use wmr_control::{ControlOutput, Controller};
 use wmr_protocol::{
-    decode, encode_into, slip_flags, Accepted, CommandKind, ControllerMode, ControllerStatus,
-    DecodeError, Limits, MessageCounters, ModeReason, ReferenceSample, RejectReason, SensorSample,
-    SlipEstimate, StreamGuard, TorqueCommand, ValidationError, WheelSpeedCommand, Window,
+    Accepted, CommandKind, ControllerMode, ControllerStatus, Limits, MessageCounters, ModeReason,
+    RejectReason, SensorSample, SlipEstimate, StreamGuard, TorqueCommand, ValidationError,
+    WheelSpeedCommand, Window,
 };
 
 use crate::cadence::Cadence;
 use crate::config::ServiceConfig;
 use crate::log_budget::LogBudget;
-use crate::reference::{Behind, ReferenceTrack, TrackRefusal};
+use crate::reference::ReferenceTrack;
 use crate::sample_age::{Age, SampleAge};
 use crate::wire;
+
+mod outputs;
+mod references;
+mod watchdog;
 
 /// A restarted base's references on its old clock are dropped beyond this lead [ns] (the
 /// track holds at most 4096 references: 4 s at 1 kHz).
@@ -51,16 +57,46 @@ const REFERENCE_WINDOW: Window = Window {
 /// One log line per this on each path a peer can trigger.
 const LOG_EVERY: Duration = Duration::from_secs(1);
 
-/// Encoded messages to publish after one event; slices borrow the loop's buffers.
-#[derive(Debug, Default)]
-pub struct Outgoing<'a> {
-    /// The command: a `TorqueCommand` (for the `torque` key), or in output mode `velocity` a
-    /// `WheelSpeedCommand` (for the `wheel_speed` key; [`RobotLoop::velocity_output`]).
-    pub torque: Option<&'a [u8]>,
+/// A command to the base: wheel torques, or in output mode `velocity` wheel speeds.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Command {
+    /// Output mode `torque`.
+    Torque(TorqueCommand),
+    /// Output mode `velocity`.
+    WheelSpeed(WheelSpeedCommand),
+}
+
+impl Command {
+    /// What kind of command (an answer or a stop).
+    pub fn kind(&self) -> CommandKind {
+        match self {
+            Command::Torque(c) => c.kind,
+            Command::WheelSpeed(c) => c.kind,
+        }
+    }
+}
+
+/// The messages one event produced, to publish in order (command first: it is what the base
+/// waits for). Each kind of base encodes them into its own messages.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Outgoing {
+    /// The command.
+    pub command: Option<Command>,
     /// Slip estimate.
-    pub slip: Option<&'a [u8]>,
+    pub slip: Option<SlipEstimate>,
     /// Controller status.
-    pub status: Option<&'a [u8]>,
+    pub status: Option<ControllerStatus>,
+    /// The sample the command answers (what a base's odometry output integrates).
+    pub stepped: Option<SensorSample>,
+}
+
+/// The input a message came from (for counters and logs).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum InputKind {
+    /// Sensor samples.
+    Sensors = 0,
+    /// References.
+    Reference = 1,
 }
 
 /// State of the control loop of one robot.
@@ -87,7 +123,7 @@ pub struct RobotLoop {
     mode: ControllerMode,
     reason: ModeReason,
     counters: MessageCounters,
-    /// Rejections per [`Stream`], for rate-limited logging.
+    /// Rejections per [`InputKind`], for rate-limited logging.
     rejected_by_stream: [u64; 2],
     watchdog_trips: u64,
     /// The sensor watchdog fired since the last accepted sensor sample / reference: a
@@ -103,11 +139,8 @@ pub struct RobotLoop {
     last_output: ControlOutput,
     compute_ns: u64,
     since_status: u32,
-    torque_buf: Vec<u8>,
-    /// The `Answer` to the last accepted sample (sent again, byte for byte, for a repeat).
-    answer_buf: Vec<u8>,
-    slip_buf: Vec<u8>,
-    status_buf: Vec<u8>,
+    /// The `Answer` to the last accepted sample (sent again, the same, for a repeat).
+    last_answer: Option<Command>,
     /// Output mode `velocity`: commands are `WheelSpeedCommand`s (stops at zero speed).
     velocity: bool,
 }
@@ -135,13 +168,6 @@ impl Logs {
             stall: LogBudget::new(LOG_EVERY),
         }
     }
-}
-
-/// The input a rejection came from, for logs.
-#[derive(Debug, Clone, Copy)]
-enum Stream {
-    Sensors = 0,
-    Reference = 1,
 }
 
 impl RobotLoop {
@@ -178,16 +204,13 @@ impl RobotLoop {
             last_output: ControlOutput::default(),
             compute_ns: 0,
             since_status: 0,
-            torque_buf: Vec::with_capacity(64),
-            answer_buf: Vec::with_capacity(64),
-            slip_buf: Vec::with_capacity(64),
-            status_buf: Vec::with_capacity(256),
+            last_answer: None,
             velocity: config.controller.mode == wmr_control::OutputMode::Velocity,
         })
     }
 
-    /// True in output mode `velocity`: [`Outgoing::torque`] holds `WheelSpeedCommand`s, to be
-    /// published on `wmr/<robot>/wheel_speed`.
+    /// True in output mode `velocity`: commands are [`Command::WheelSpeed`], published on
+    /// `wmr/<robot>/wheel_speed`.
     pub fn velocity_output(&self) -> bool {
         self.velocity
     }
@@ -222,12 +245,24 @@ impl RobotLoop {
         self.reference.has_reference()
     }
 
+    /// Stopped for good ([`RobotLoop::on_shutdown`]): no sample is stepped, or counted.
+    pub fn is_stopped(&self) -> bool {
+        self.stopped
+    }
+
     /// Watchdog trips since start.
     pub fn watchdog_trips(&self) -> u64 {
         self.watchdog_trips
     }
 
-    fn reject(&mut self, stream: Stream, reason: RejectReason, detail: &dyn std::fmt::Display) {
+    /// Counts a message refused before it reached the loop (it did not decode, or a kind of
+    /// base could not make a sample of it), and logs it rate-limited.
+    pub fn reject(
+        &mut self,
+        stream: InputKind,
+        reason: RejectReason,
+        detail: &dyn std::fmt::Display,
+    ) {
         self.counters.reject(reason);
         let n = &mut self.rejected_by_stream[stream as usize];
         *n += 1;
@@ -245,145 +280,76 @@ impl RobotLoop {
         }
     }
 
-    fn reject_decode(&mut self, stream: Stream, e: &DecodeError) {
+    fn reject_invalid(&mut self, stream: InputKind, e: &ValidationError) {
         self.reject(stream, RejectReason::from(e), e);
     }
 
-    fn reject_invalid(&mut self, stream: Stream, e: &ValidationError) {
-        self.reject(stream, RejectReason::from(e), e);
-    }
-
-    /// Counts a payload that arrived on a key other than the robot's own (a put on a
+    /// Counts a payload that arrived on a key other than the input's own (a put on a
     /// wildcard such as `wmr/*/reference`, which Zenoh delivers to every matching
     /// subscriber): rejected as `wrong_kind`, never decoded.
-    pub fn on_misrouted(&mut self, stream_is_sensors: bool, key: &str) {
-        let stream = if stream_is_sensors {
-            Stream::Sensors
-        } else {
-            Stream::Reference
-        };
+    pub fn on_misrouted(&mut self, stream: InputKind, key: &str) {
         let detail = format!("put on {key:?}, not on this robot's own key");
         self.reject(stream, RejectReason::WrongKind, &detail);
     }
 
-    /// Handles a reference payload: decode, validate (fields, time against the robot's
-    /// clock, sequence window), store in time order.
-    pub fn on_reference(&mut self, payload: &[u8]) {
-        let r: ReferenceSample = match decode(payload) {
-            Ok(r) => r,
-            Err(e) => return self.reject_decode(Stream::Reference, &e),
-        };
-        if let Err(e) = self.limits.check_reference(&r) {
-            return self.reject_invalid(Stream::Reference, &e);
-        }
-        // Plausible against the robot's clock: further ahead than the lead is refused as from
-        // the future, further behind than the same bound as stale (a planner that lags by
-        // less, e.g. behind a lockstep simulator faster than real time, is still taken: the
-        // track uses the newest reference at or before the robot's time). Before the first
-        // sample the clock is unknown: what is then held beyond the lead of the first
-        // sample's time is dropped with it.
-        let robot_t = self.last_sample.map_or(0, |s| s.t_ns);
-        let ahead = r.t_ns.saturating_sub(robot_t);
-        if self.last_sample.is_some() && ahead > self.reference_max_lead_ns {
-            let e = ValidationError::FromTheFuture {
-                field: "t_ns",
-                t_ns: r.t_ns,
-                ahead_ns: ahead,
-                max_ns: self.reference_max_lead_ns,
-            };
-            return self.reject_invalid(Stream::Reference, &e);
-        }
-        let behind = robot_t.saturating_sub(r.t_ns);
-        if behind > self.reference_max_lead_ns {
-            let e = ValidationError::Stale {
-                what: "reference",
-                age_ns: behind,
-                max_ns: self.reference_max_lead_ns,
-            };
-            return self.reject_invalid(Stream::Reference, &e);
-        }
-        // A planner restarted while the base kept running shows up as a stale reference.
-        let stale = self
-            .last_sample
-            .and_then(|s| self.reference.at(s.t_ns))
-            .is_some_and(|h| h.stale);
-        // A reference from behind the stream that the track holds bit-identically, or has
-        // already passed, is a repeat (a planner re-sending its window after its link to the
-        // controller flapped): taken again without change, like a repeated sensor sample, and
-        // kept out of the guard's resynchronisation run so a repeat cannot restart the stream.
-        // Not when a restart is expected: then a planner starting again is what comes.
-        let restart = self.reference_restart_allowed || stale;
-        let behind = self
-            .reference_seq
-            .last()
-            .is_some_and(|(last_seq, _)| r.seq <= last_seq);
-        if behind && !restart && self.reference.behind(r.seq, &wire::reference(&r)) != Behind::Other
-        {
-            self.counters.reference_accepted += 1;
-            return;
-        }
-        let accepted = match self.reference_seq.check(r.seq, r.t_ns, restart) {
-            Ok(a) => a,
-            Err(e) => return self.reject_invalid(Stream::Reference, &e),
-        };
-        if accepted != Accepted::Forward {
-            // A new reference stream (a restarted planner, or the genuine one after a forged
-            // reference): what the old stream held after this reference's time goes.
-            self.reference.drop_after(r.t_ns.saturating_sub(1));
-            if self.logs.stream.allow(Instant::now()).is_some() {
-                tracing::info!(robot = %self.robot, ?accepted, seq = r.seq, "reference stream restarted");
-            }
-        }
-        if let Err(refusal) = self.reference.push(r.seq, wire::reference(&r)) {
-            let detail = match refusal {
-                TrackRefusal::NotAfterNewest => "not after the newest reference held",
-                TrackRefusal::Full => {
-                    "more references ahead of the robot's clock than the track holds"
-                }
-            };
-            let e = ValidationError::Inconsistent {
-                field: "t_ns",
-                detail,
-            };
-            return self.reject_invalid(Stream::Reference, &e);
-        }
-        self.reference_restart_allowed = false;
-        self.counters.reference_accepted += 1;
-    }
-
-    /// Handles a sensor payload received at wall time `now`: one control step. Returns the
+    /// Takes a sensor sample received at wall time `now`: one control step. Returns the
     /// messages to publish: the `Answer` (and slip estimate, and status when due) of an
     /// accepted sample, the same `Answer` again for a repeat of the last sample, a `Refused`
-    /// command for a sample that decoded but was refused, nothing for an undecodable payload
-    /// or after shutdown.
-    pub fn on_sensor(&mut self, payload: &[u8], now: Instant) -> Outgoing<'_> {
+    /// command for a sample that was refused, nothing for a backlog sample or after shutdown.
+    pub fn on_sensor(&mut self, sample: &SensorSample, now: Instant) -> Outgoing {
         if self.stopped {
             return Outgoing::default();
         }
-        let sample: SensorSample = match decode(payload) {
-            Ok(s) => s,
-            Err(e) => {
-                self.reject_decode(Stream::Sensors, &e);
-                return Outgoing::default();
+        let sample = *sample;
+        if let Some(instead) = self.not_stepped(&sample, now) {
+            return instead;
+        }
+        self.follow_clock(&sample, now);
+        self.last_sample = Some(sample);
+        self.last_sample_at = Some(now);
+        self.reference.advance(sample.t_ns);
+        let (mode, reason, out) = self.step(&sample, now);
+        let mode_changed = mode != self.mode || reason != self.reason;
+        if mode_changed {
+            if let Some(suppressed) = self.logs.mode.allow(now) {
+                tracing::info!(robot = %self.robot, ?mode, ?reason, seq = sample.seq, suppressed, "mode change");
             }
-        };
-        if let Err(e) = self.limits.check_sensor(&sample) {
-            self.reject_invalid(Stream::Sensors, &e);
-            return self.refused(&sample);
+        }
+        self.mode = mode;
+        self.reason = reason;
+        self.last_output = out;
+        let command = self.answer(&sample, &out);
+        self.last_answer = Some(command);
+        self.since_status += 1;
+        let status_due = mode_changed || self.since_status >= self.status_every;
+        self.compute_ns = now.elapsed().as_nanos() as u64;
+        Outgoing {
+            command: Some(command),
+            slip: Some(self.slip_estimate(&sample, &out)),
+            status: status_due.then(|| self.take_status()),
+            stepped: Some(sample),
+        }
+    }
+
+    /// Whether `sample` is stepped: `None` if it is (and it is counted accepted), else what to
+    /// answer instead (a refusal, the answer again for a repeat, nothing for a backlog sample).
+    fn not_stepped(&mut self, sample: &SensorSample, now: Instant) -> Option<Outgoing> {
+        if let Err(e) = self.limits.check_sensor(sample) {
+            self.reject_invalid(InputKind::Sensors, &e);
+            return Some(self.refused(sample));
         }
         // A repeat of the last sample is a base that did not get its answer (a lost
         // command, or a lockstep retransmission): answer again, idempotently.
         let repeat = self
             .last_sample
             .is_some_and(|l| l.seq == sample.seq && l.t_ns == sample.t_ns);
-        if repeat && !self.answer_buf.is_empty() {
+        if let (true, Some(answer)) = (repeat, self.last_answer) {
             self.counters.sensor_duplicate += 1;
             self.last_sample_at = Some(now);
-            return Outgoing {
-                torque: Some(&self.answer_buf),
-                slip: None,
-                status: None,
-            };
+            return Some(Outgoing {
+                command: Some(answer),
+                ..Outgoing::default()
+            });
         }
         // A sample that waited in a queue (a backlog after this process was frozen) is
         // dropped unanswered: the base has moved on, and stepping a second of old samples
@@ -398,7 +364,7 @@ impl RobotLoop {
             if let Some(suppressed) = self.logs.stale.allow(now) {
                 tracing::warn!(robot = %self.robot, seq = sample.seq, age_ms = age_s * 1e3, suppressed, "stale sensor sample dropped (queued while the controller was not running)");
             }
-            return Outgoing::default();
+            return Some(Outgoing::default());
         }
         let accepted =
             match self
@@ -407,8 +373,8 @@ impl RobotLoop {
             {
                 Ok(a) => a,
                 Err(e) => {
-                    self.reject_invalid(Stream::Sensors, &e);
-                    return self.refused(&sample);
+                    self.reject_invalid(InputKind::Sensors, &e);
+                    return Some(self.refused(sample));
                 }
             };
         if accepted == Accepted::Resync {
@@ -419,297 +385,73 @@ impl RobotLoop {
         self.sensor_restart_allowed = false;
         self.counters.sensor_accepted += 1;
         self.sample_age.accepted(sample.t_ns, now);
+        None
+    }
 
+    /// Follows the robot's clock from one accepted sample to the next.
+    fn follow_clock(&mut self, sample: &SensorSample, now: Instant) {
         // A gap on the plant clock longer than the watchdog and than the longest interval the
         // controller integrates over (`controller.dt_max`), or time running backwards, means
         // the base restarted or stalled: start the dynamic state afresh (learned weights stay).
         // Shorter gaps are lost samples, which the controller bridges (a burst of 4 plus stamp
         // jitter is more than the 5-period watchdog: resetting there cost 1–2 mm on MuJoCo).
-        if let Some(last) = self.last_sample {
-            let jumped =
-                sample.t_ns <= last.t_ns || sample.t_ns - last.t_ns > self.jump_plant_ns.max(1);
-            if jumped {
-                if let Some(suppressed) = self.logs.clock_jump.allow(now) {
-                    tracing::info!(robot = %self.robot, suppressed, "sensor clock jumped; controller state reset");
-                }
-                self.controller.reset();
-            } else {
-                self.cadence.gap(&self.robot, sample.t_ns - last.t_ns, now);
-            }
-            if sample.t_ns <= last.t_ns {
-                // A restarted base: references far ahead of its new clock are on the old one
-                // and mean nothing now (those of a planner that restarted first are kept), and
-                // the planner, which follows this clock, restarts its sequence.
-                self.reference
-                    .drop_after(sample.t_ns.saturating_add(REFERENCE_MAX_LEAD_NS));
-                self.reference_restart_allowed = true;
-            }
-        }
-        if self.last_sample.is_none() {
+        let Some(last) = self.last_sample else {
             // The robot's clock is known from now on: references beyond the lead are forged
             // or on another clock.
             self.reference
                 .drop_after(sample.t_ns.saturating_add(self.reference_max_lead_ns));
+            return;
+        };
+        let jumped =
+            sample.t_ns <= last.t_ns || sample.t_ns - last.t_ns > self.jump_plant_ns.max(1);
+        if jumped {
+            if let Some(suppressed) = self.logs.clock_jump.allow(now) {
+                tracing::info!(robot = %self.robot, suppressed, "sensor clock jumped; controller state reset");
+            }
+            self.controller.reset();
+        } else {
+            self.cadence.gap(&self.robot, sample.t_ns - last.t_ns, now);
         }
-        self.last_sample = Some(sample);
-        self.last_sample_at = Some(now);
+        if sample.t_ns <= last.t_ns {
+            // A restarted base: references far ahead of its new clock are on the old one
+            // and mean nothing now (those of a planner that restarted first are kept), and
+            // the planner, which follows this clock, restarts its sequence.
+            self.reference
+                .drop_after(sample.t_ns.saturating_add(REFERENCE_MAX_LEAD_NS));
+            self.reference_restart_allowed = true;
+        }
+    }
 
-        self.reference.advance(sample.t_ns);
+    /// The control step on the reference held at the sample's time, and the mode it leaves.
+    fn step(
+        &mut self,
+        sample: &SensorSample,
+        now: Instant,
+    ) -> (ControllerMode, ModeReason, ControlOutput) {
         // Reported as TractionLimited once the reference lags its path by more than this [s].
         const TRACTION_LIMITED_DELAY_S: f64 = 1e-3;
-        let (mode, reason, out) = match self.reference.at(sample.t_ns) {
-            None => (
+        let Some(held) = self.reference.at(sample.t_ns) else {
+            return (
                 ControllerMode::Waiting,
                 ModeReason::NoReference,
                 ControlOutput::default(),
-            ),
-            Some(held) => {
-                let out = self
-                    .controller
-                    .step(&wire::measurement(&sample), &held.reference);
-                if out.numerical_fault {
-                    if let Some(suppressed) = self.logs.fault.allow(now) {
-                        tracing::error!(robot = %self.robot, seq = sample.seq, suppressed, "numerical fault: controller reset, zero torque");
-                    }
-                    (ControllerMode::SafeStop, ModeReason::NumericalFault, out)
-                } else if held.stale {
-                    (ControllerMode::Tracking, ModeReason::ReferenceStale, out)
-                } else if out.ref_delay_s > TRACTION_LIMITED_DELAY_S {
-                    (ControllerMode::Tracking, ModeReason::TractionLimited, out)
-                } else {
-                    (ControllerMode::Tracking, ModeReason::None, out)
-                }
-            }
-        };
-        let mode_changed = mode != self.mode || reason != self.reason;
-        if mode_changed {
-            if let Some(suppressed) = self.logs.mode.allow(now) {
-                tracing::info!(robot = %self.robot, ?mode, ?reason, seq = sample.seq, suppressed, "mode change");
-            }
-        }
-        self.mode = mode;
-        self.reason = reason;
-        self.last_output = out;
-
-        let tracking = mode == ControllerMode::Tracking;
-        if self.velocity {
-            // Stops and every mode but Tracking: zero wheel speed.
-            let w = if tracking { out.omega_d } else { [0.0, 0.0] };
-            encode_into(
-                &WheelSpeedCommand {
-                    seq: sample.seq,
-                    t_ns: sample.t_ns,
-                    omega_d_l: w[0],
-                    omega_d_r: w[1],
-                    limited: if tracking { out.wheel_limited } else { 0 },
-                    mode,
-                    kind: CommandKind::Answer,
-                },
-                &mut self.answer_buf,
             );
+        };
+        let out = self
+            .controller
+            .step(&wire::measurement(sample), &held.reference);
+        if out.numerical_fault {
+            if let Some(suppressed) = self.logs.fault.allow(now) {
+                tracing::error!(robot = %self.robot, seq = sample.seq, suppressed, "numerical fault: controller reset, zero torque");
+            }
+            (ControllerMode::SafeStop, ModeReason::NumericalFault, out)
+        } else if held.stale {
+            (ControllerMode::Tracking, ModeReason::ReferenceStale, out)
+        } else if out.ref_delay_s > TRACTION_LIMITED_DELAY_S {
+            (ControllerMode::Tracking, ModeReason::TractionLimited, out)
         } else {
-            let tau = if tracking { out.tau } else { [0.0, 0.0] };
-            encode_into(
-                &TorqueCommand {
-                    seq: sample.seq,
-                    t_ns: sample.t_ns,
-                    tau_l: tau[0],
-                    tau_r: tau[1],
-                    saturated: if tracking { out.saturated } else { 0 },
-                    mode,
-                    kind: CommandKind::Answer,
-                },
-                &mut self.answer_buf,
-            );
+            (ControllerMode::Tracking, ModeReason::None, out)
         }
-        encode_into(
-            &SlipEstimate {
-                seq: sample.seq,
-                t_ns: sample.t_ns,
-                i_hat_l: out.i_hat[0],
-                i_hat_r: out.i_hat[1],
-                s1: out.s_obs[0],
-                s2: out.s_obs[1],
-                v_lat_hat: out.v_lat_hat,
-                flags: if mode == ControllerMode::Waiting {
-                    out.slip_flags | slip_flags::HELD_LEFT | slip_flags::HELD_RIGHT
-                } else {
-                    out.slip_flags
-                },
-            },
-            &mut self.slip_buf,
-        );
-        self.since_status += 1;
-        let status_due = mode_changed || self.since_status >= self.status_every;
-        self.compute_ns = now.elapsed().as_nanos() as u64;
-        if status_due {
-            self.encode_status();
-        }
-        Outgoing {
-            torque: Some(&self.answer_buf),
-            slip: Some(&self.slip_buf),
-            status: status_due.then_some(&self.status_buf[..]),
-        }
-    }
-
-    /// The `Refused` command for a sample that decoded but was not stepped.
-    fn refused(&mut self, sample: &SensorSample) -> Outgoing<'_> {
-        self.encode_stop(CommandKind::Refused, sample.seq, sample.t_ns);
-        Outgoing {
-            torque: Some(&self.torque_buf),
-            slip: None,
-            status: None,
-        }
-    }
-
-    /// Watchdog check at wall time `now`. Enters safe-stop (and returns a `WatchdogStop` zero
-    /// torque and a status to publish) when sensor samples have stopped for longer than the
-    /// watchdog time. While in safe-stop, returns a status every `status_every` control
-    /// periods' worth of calls so observers keep seeing why.
-    pub fn on_tick(&mut self, now: Instant) -> Outgoing<'_> {
-        if self.stopped {
-            return Outgoing::default();
-        }
-        let Some(last_at) = self.last_sample_at else {
-            return Outgoing::default();
-        };
-        let silent = now.saturating_duration_since(last_at) > self.watchdog;
-        if silent && self.mode != ControllerMode::SafeStop {
-            self.mode = ControllerMode::SafeStop;
-            self.reason = ModeReason::SensorTimeout;
-            self.watchdog_trips += 1;
-            // A restarted base or planner may begin again from sequence 0 (but a
-            // retransmission of the last sample is still a duplicate).
-            self.sensor_restart_allowed = true;
-            self.reference_restart_allowed = true;
-            let last = self.last_sample.unwrap_or_default();
-            tracing::warn!(robot = %self.robot, last_seq = last.seq, "sensor watchdog: safe-stop, zero torque");
-            self.encode_stop(CommandKind::WatchdogStop, last.seq, last.t_ns);
-            self.since_status = 0;
-            self.encode_status();
-            return Outgoing {
-                torque: Some(&self.torque_buf),
-                slip: None,
-                status: Some(&self.status_buf),
-            };
-        }
-        if self.mode == ControllerMode::SafeStop {
-            self.since_status += 1;
-            if self.since_status >= self.status_every {
-                self.encode_status();
-                return Outgoing {
-                    torque: None,
-                    slip: None,
-                    status: Some(&self.status_buf),
-                };
-            }
-        }
-        Outgoing::default()
-    }
-
-    /// When [`RobotLoop::on_tick`] must next run for the watchdog to trip on time: the last
-    /// sample's arrival plus the watchdog time, while not already in safe-stop.
-    pub fn watchdog_deadline(&self) -> Option<Instant> {
-        if self.stopped || self.mode == ControllerMode::SafeStop {
-            return None;
-        }
-        self.last_sample_at.map(|t| t + self.watchdog)
-    }
-
-    /// The watchdog thread woke `late` after it was due: this process was frozen or starved.
-    /// Counted and logged. What the stall means for the control state is the plant clock's
-    /// to say: the samples queued meanwhile are dropped as a backlog, and the next accepted
-    /// one shows a gap on the plant clock, which resets the dynamic state (soft start from
-    /// zero torque) if it is longer than max(watchdog, `controller.dt_max`). A starved
-    /// controller under a lockstep simulator, whose clock waited for it, resets nothing.
-    pub fn on_stall(&mut self, late: Duration) {
-        self.stalls += 1;
-        self.sample_age.on_stall();
-        if let Some(suppressed) = self.logs.stall.allow(Instant::now()) {
-            tracing::warn!(robot = %self.robot, late_ms = late.as_secs_f64() * 1e3, stalls = self.stalls, suppressed, "controller stalled (frozen or starved)");
-        }
-    }
-
-    /// Stalls noticed since start.
-    pub fn stalls(&self) -> u64 {
-        self.stalls
-    }
-
-    /// Stops the loop for good: the final `ShutdownStop` zero torque and status. No sample is
-    /// stepped after it.
-    pub fn on_shutdown(&mut self) -> Outgoing<'_> {
-        self.stopped = true;
-        self.mode = ControllerMode::SafeStop;
-        self.reason = ModeReason::Shutdown;
-        let last = self.last_sample.unwrap_or_default();
-        self.encode_stop(CommandKind::ShutdownStop, last.seq, last.t_ns);
-        self.encode_status();
-        Outgoing {
-            torque: Some(&self.torque_buf),
-            slip: None,
-            status: Some(&self.status_buf),
-        }
-    }
-
-    /// The status message as a value.
-    pub fn status(&self) -> ControllerStatus {
-        let last = self.last_sample.unwrap_or_default();
-        let o = &self.last_output;
-        ControllerStatus {
-            seq: last.seq,
-            t_ns: last.t_ns,
-            mode: self.mode,
-            reason: self.reason,
-            x_e: o.x_e,
-            y_e: o.y_e,
-            theta_e: o.theta_e,
-            s_l: o.s[0],
-            s_r: o.s[1],
-            u_hat_l: o.u_hat[0],
-            u_hat_r: o.u_hat[1],
-            ref_delay_s: o.ref_delay_s,
-            compute_ns: self.compute_ns,
-            watchdog_trips: self.watchdog_trips,
-            counters: self.counters,
-        }
-    }
-
-    /// A zero-torque (zero wheel speed, output mode `velocity`) command of a non-answer
-    /// `kind` for sample (`seq`, `t_ns`).
-    fn encode_stop(&mut self, kind: CommandKind, seq: u64, t_ns: u64) {
-        if self.velocity {
-            encode_into(
-                &WheelSpeedCommand {
-                    seq,
-                    t_ns,
-                    omega_d_l: 0.0,
-                    omega_d_r: 0.0,
-                    limited: 0,
-                    mode: self.mode,
-                    kind,
-                },
-                &mut self.torque_buf,
-            );
-            return;
-        }
-        encode_into(
-            &TorqueCommand {
-                seq,
-                t_ns,
-                tau_l: 0.0,
-                tau_r: 0.0,
-                saturated: 0,
-                mode: self.mode,
-                kind,
-            },
-            &mut self.torque_buf,
-        );
-    }
-
-    fn encode_status(&mut self) {
-        self.since_status = 0;
-        let status = self.status();
-        encode_into(&status, &mut self.status_buf);
     }
 }
 

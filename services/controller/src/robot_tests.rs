@@ -1,6 +1,8 @@
-//! Unit tests of [`RobotLoop`]: the per-robot rules without a network.
+//! Unit tests of [`RobotLoop`]: the per-robot rules without a network, driven with the bytes
+//! a base sends through the wire protocol ([`WireLoop`]).
 use super::*;
-use wmr_protocol::{encode, sensor_valid};
+use crate::base::wire::{Encoded, WireLoop};
+use wmr_protocol::{decode, encode, sensor_valid, ReferenceSample};
 
 fn sample(seq: u64) -> Vec<u8> {
     encode(&SensorSample {
@@ -27,13 +29,13 @@ fn reference(seq: u64) -> Vec<u8> {
     })
 }
 
-fn torque(out: &Outgoing<'_>) -> TorqueCommand {
-    decode(out.torque.expect("a torque")).unwrap()
+fn torque(out: &Encoded) -> TorqueCommand {
+    decode(out.torque.as_ref().expect("a torque")).unwrap()
 }
 
 #[test]
 fn waits_for_a_reference_then_tracks() {
-    let mut lp = RobotLoop::new("r1", &ServiceConfig::default()).unwrap();
+    let mut lp = WireLoop::new("r1", &ServiceConfig::default()).unwrap();
     let now = Instant::now();
     let t = torque(&lp.on_sensor(&sample(0), now));
     assert_eq!(
@@ -48,7 +50,7 @@ fn waits_for_a_reference_then_tracks() {
 
 #[test]
 fn a_repeat_is_answered_idempotently_and_counted_as_a_duplicate() {
-    let mut lp = RobotLoop::new("r1", &ServiceConfig::default()).unwrap();
+    let mut lp = WireLoop::new("r1", &ServiceConfig::default()).unwrap();
     let t0 = Instant::now();
     lp.on_reference(&reference(5));
     let first = lp.on_sensor(&sample(5), t0).torque.unwrap().to_vec();
@@ -87,7 +89,7 @@ fn a_repeat_is_answered_idempotently_and_counted_as_a_duplicate() {
 
 #[test]
 fn a_refused_sample_is_answered_as_refused_garbage_is_only_counted() {
-    let mut lp = RobotLoop::new("r1", &ServiceConfig::default()).unwrap();
+    let mut lp = WireLoop::new("r1", &ServiceConfig::default()).unwrap();
     let now = Instant::now();
     let nan = SensorSample {
         seq: 3,
@@ -124,7 +126,7 @@ fn a_refused_sample_is_answered_as_refused_garbage_is_only_counted() {
 
 #[test]
 fn references_ahead_of_the_clock_are_used_at_their_own_time() {
-    let mut lp = RobotLoop::new("r1", &ServiceConfig::default()).unwrap();
+    let mut lp = WireLoop::new("r1", &ServiceConfig::default()).unwrap();
     let now = Instant::now();
     for k in 0..50 {
         lp.on_reference(&reference(k));
@@ -151,7 +153,7 @@ fn references_ahead_of_the_clock_are_used_at_their_own_time() {
 
 #[test]
 fn a_planner_re_sending_its_window_changes_nothing_and_is_no_rejection() {
-    let mut lp = RobotLoop::new("r1", &ServiceConfig::default()).unwrap();
+    let mut lp = WireLoop::new("r1", &ServiceConfig::default()).unwrap();
     let now = Instant::now();
     for k in 0..100 {
         lp.on_reference(&reference(k));
@@ -190,7 +192,7 @@ fn a_planner_re_sending_its_window_changes_nothing_and_is_no_rejection() {
 
 #[test]
 fn nothing_is_stepped_after_shutdown() {
-    let mut lp = RobotLoop::new("r1", &ServiceConfig::default()).unwrap();
+    let mut lp = WireLoop::new("r1", &ServiceConfig::default()).unwrap();
     let now = Instant::now();
     lp.on_reference(&reference(1));
     assert!(lp.on_sensor(&sample(1), now).torque.is_some());
@@ -207,7 +209,7 @@ fn nothing_is_stepped_after_shutdown() {
 
 #[test]
 fn a_restarted_base_drops_the_old_clocks_references_and_takes_the_planners_new_ones() {
-    let mut lp = RobotLoop::new("r1", &ServiceConfig::default()).unwrap();
+    let mut lp = WireLoop::new("r1", &ServiceConfig::default()).unwrap();
     let t0 = Instant::now();
     for k in 3000..3100 {
         lp.on_reference(&reference(k));
@@ -239,11 +241,11 @@ fn a_restarted_base_drops_the_old_clocks_references_and_takes_the_planners_new_o
 fn velocity_mode_answers_with_wheel_speeds_and_stops_at_zero_speed() {
     let mut config = ServiceConfig::default();
     config.controller.mode = wmr_control::OutputMode::Velocity;
-    let mut lp = RobotLoop::new("r1", &config).unwrap();
+    let mut lp = WireLoop::new("r1", &config).unwrap();
     assert!(lp.velocity_output());
     let now = Instant::now();
-    let w = |out: &Outgoing<'_>| -> WheelSpeedCommand {
-        decode(out.torque.expect("a command")).expect("a WheelSpeedCommand")
+    let w = |out: &Encoded| -> WheelSpeedCommand {
+        decode(out.torque.as_ref().expect("a command")).expect("a WheelSpeedCommand")
     };
     let waiting = w(&lp.on_sensor(&sample(0), now));
     assert_eq!(
@@ -259,7 +261,7 @@ fn velocity_mode_answers_with_wheel_speeds_and_stops_at_zero_speed() {
     assert!((answer.omega_d_l - 20.0).abs() < 2.0, "{answer:?}");
     assert!(Limits::default().check_wheel_speed_command(&answer).is_ok());
     // A torque decoder refuses the bytes: the base cannot mistake them for a torque.
-    assert!(decode::<TorqueCommand>(lp.on_sensor(&sample(1), now).torque.unwrap()).is_err());
+    assert!(decode::<TorqueCommand>(&lp.on_sensor(&sample(1), now).torque.unwrap()).is_err());
     let trip = w(&lp.on_tick(now + Duration::from_millis(50)));
     assert_eq!(
         (trip.kind, trip.mode, trip.omega_d_l, trip.omega_d_r),

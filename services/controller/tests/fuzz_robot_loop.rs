@@ -29,8 +29,8 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering::Relaxed};
 use std::time::{Duration, Instant};
 
+use wmr_controller::base::wire::{Encoded, WireLoop};
 use wmr_controller::config::ServiceConfig;
-use wmr_controller::robot::{Outgoing, RobotLoop};
 use wmr_protocol::validate::check_slip_estimate;
 use wmr_protocol::*;
 
@@ -109,8 +109,8 @@ static TRACKING_ANSWERS: AtomicUsize = AtomicUsize::new(0);
 static PROGRAMS: AtomicUsize = AtomicUsize::new(0);
 
 /// Checks every outgoing payload against the invariants of the module doc.
-fn check_out(out: &Outgoing<'_>, torque_limit: f64, answered: Option<(u64, u64)>) {
-    if let Some(t) = out.torque {
+fn check_out(out: &Encoded, torque_limit: f64, answered: Option<(u64, u64)>) {
+    if let Some(t) = &out.torque {
         let c: TorqueCommand = decode(t).expect("torque payload decodes");
         Limits::default()
             .check_command(&c)
@@ -125,12 +125,12 @@ fn check_out(out: &Outgoing<'_>, torque_limit: f64, answered: Option<(u64, u64)>
             assert_eq!((c.seq, c.t_ns), sample, "an answer is to the sample sent");
         }
     }
-    if let Some(s) = out.slip {
+    if let Some(s) = &out.slip {
         let e: SlipEstimate = decode(s).expect("slip payload decodes");
         check_slip_estimate(&e).unwrap_or_else(|err| panic!("{e:?}: {err}"));
         assert!(e.v_lat_hat.is_finite(), "{e:?}");
     }
-    if let Some(s) = out.status {
+    if let Some(s) = &out.status {
         decode::<ControllerStatus>(s).expect("status payload decodes");
     }
 }
@@ -142,7 +142,7 @@ type Ran = (u64, u64, u64, ControllerMode);
 /// Runs one program.
 fn run(program: &[u8], cfg: &ServiceConfig) -> Ran {
     let torque_limit = cfg.controller.torque_limit;
-    let mut lp = RobotLoop::new("r1", cfg).unwrap();
+    let mut lp = WireLoop::new("r1", cfg).unwrap();
     let start = Instant::now();
     let mut wall = Duration::ZERO;
     let (mut seq, mut t_ns) = (0u64, 0u64);

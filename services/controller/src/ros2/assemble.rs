@@ -305,100 +305,120 @@ fn header(t_ns: u64, frame: &str) -> Header {
 }
 
 /// The command array for a `JointGroupEffortController`: `[τ_l, τ_r]` [N·m] (stops are
-/// zeros).
-pub fn command(cmd: &TorqueCommand) -> Float64MultiArray {
-    Float64MultiArray {
-        data: vec![cmd.tau_l, cmd.tau_r],
-        ..Default::default()
-    }
+/// zeros), written into `msg`.
+pub fn command(cmd: &TorqueCommand, msg: &mut Float64MultiArray) {
+    set_data(msg, &[cmd.tau_l, cmd.tau_r]);
 }
 
 /// The command array for a `JointGroupVelocityController`: `[ω_d,l, ω_d,r]` [rad/s], the
-/// slip-compensated, capped wheel speeds (stops are zeros).
-pub fn wheel_speeds(cmd: &WheelSpeedCommand) -> Float64MultiArray {
-    Float64MultiArray {
-        data: vec![cmd.omega_d_l, cmd.omega_d_r],
-        ..Default::default()
-    }
+/// slip-compensated, capped wheel speeds (stops are zeros), written into `msg`.
+pub fn wheel_speeds(cmd: &WheelSpeedCommand, msg: &mut Float64MultiArray) {
+    set_data(msg, &[cmd.omega_d_l, cmd.omega_d_r]);
 }
 
-/// The slip estimate as an array: `[î_l, î_r, v̂_lat]` (slip ratios [1], lateral speed [m/s]).
-pub fn slip(s: &SlipEstimate) -> Float64MultiArray {
-    Float64MultiArray {
-        data: vec![s.i_hat_l, s.i_hat_r, s.v_lat_hat],
-        ..Default::default()
-    }
+/// The slip estimate as an array: `[î_l, î_r, v̂_lat]` (slip ratios [1], lateral speed [m/s]),
+/// written into `msg`.
+pub fn slip(s: &SlipEstimate, msg: &mut Float64MultiArray) {
+    set_data(msg, &[s.i_hat_l, s.i_hat_r, s.v_lat_hat]);
 }
 
-/// The controller's status of `robot` as a one-status `DiagnosticArray`: OK while tracking,
-/// WARN while waiting for its first sample or reference, ERROR in a safe stop; the message
-/// says the mode and its reason, the values give the tracking errors [m, rad], the watchdog
-/// trips and every message counter.
-pub fn diagnostics(robot: &str, st: &ControllerStatus) -> DiagnosticArray {
+fn set_data(msg: &mut Float64MultiArray, values: &[f64]) {
+    msg.data.clear();
+    msg.data.extend_from_slice(values);
+}
+
+/// Replaces `text` by `args`, in its own storage (with room for 64 bytes, so that a longer
+/// number or reason later does not grow it).
+fn set_text(text: &mut String, args: std::fmt::Arguments<'_>) {
+    use std::fmt::Write;
+    text.clear();
+    text.reserve(64);
+    let _ = text.write_fmt(args);
+}
+
+/// The controller's status of `robot` as a one-status `DiagnosticArray`, written into `msg`:
+/// OK while tracking, WARN while waiting for its first sample or reference, ERROR in a safe
+/// stop; the message says the mode and its reason, the values give the tracking errors
+/// [m, rad], the watchdog trips and every message counter.
+pub fn diagnostics(robot: &str, st: &ControllerStatus, msg: &mut DiagnosticArray) {
     let level = match st.mode {
         ControllerMode::Tracking => DiagnosticStatus::OK,
         ControllerMode::Waiting => DiagnosticStatus::WARN,
         ControllerMode::SafeStop => DiagnosticStatus::ERROR,
     };
     let c = &st.counters;
-    let status = DiagnosticStatus::new(
-        level,
-        format!("wmr_controller: {robot}"),
-        format!("{:?}: {:?}", st.mode, st.reason),
-    )
-    .with_hardware_id(robot)
-    .with_value("x_e_m", st.x_e)
-    .with_value("y_e_m", st.y_e)
-    .with_value("theta_e_rad", st.theta_e)
-    .with_value("watchdog_trips", st.watchdog_trips)
-    .with_value("sensor_accepted", c.sensor_accepted)
-    .with_value("sensor_duplicate", c.sensor_duplicate)
-    .with_value("reference_accepted", c.reference_accepted)
-    .with_value("stale_sequence", c.stale_sequence)
-    .with_value(
-        "rejected_malformed",
-        c.truncated + c.oversize + c.bad_magic + c.bad_version + c.malformed + c.reserved_bits,
-    )
-    .with_value("rejected_wrong_kind", c.wrong_kind)
-    .with_value("rejected_non_finite", c.non_finite)
-    .with_value("rejected_out_of_range", c.out_of_range);
-    DiagnosticArray::single(header(st.t_ns, "").stamp, status)
+    let malformed =
+        c.truncated + c.oversize + c.bad_magic + c.bad_version + c.malformed + c.reserved_bits;
+    let values: [(&str, &dyn std::fmt::Display); 12] = [
+        ("x_e_m", &st.x_e),
+        ("y_e_m", &st.y_e),
+        ("theta_e_rad", &st.theta_e),
+        ("watchdog_trips", &st.watchdog_trips),
+        ("sensor_accepted", &c.sensor_accepted),
+        ("sensor_duplicate", &c.sensor_duplicate),
+        ("reference_accepted", &c.reference_accepted),
+        ("stale_sequence", &c.stale_sequence),
+        ("rejected_malformed", &malformed),
+        ("rejected_wrong_kind", &c.wrong_kind),
+        ("rejected_non_finite", &c.non_finite),
+        ("rejected_out_of_range", &c.out_of_range),
+    ];
+    msg.header.stamp = header(st.t_ns, "").stamp;
+    msg.header.frame_id.clear();
+    msg.status.resize_with(1, DiagnosticStatus::default);
+    let d = &mut msg.status[0];
+    d.level = level;
+    set_text(&mut d.name, format_args!("wmr_controller: {robot}"));
+    set_text(
+        &mut d.message,
+        format_args!("{:?}: {:?}", st.mode, st.reason),
+    );
+    set_text(&mut d.hardware_id, format_args!("{robot}"));
+    d.values.resize_with(values.len(), Default::default);
+    for (kv, (key, value)) in d.values.iter_mut().zip(values) {
+        set_text(&mut kv.key, format_args!("{key}"));
+        set_text(&mut kv.value, format_args!("{value}"));
+    }
 }
 
-/// The corrected odometry message: pose (x, y, θ) in `odom_frame`, twist (v̂, ŵ) in
-/// `base_frame`, stamped `t_ns`.
+/// The corrected odometry message, written into `msg`: pose (x, y, θ) in `odom_frame`, twist
+/// (v̂, ŵ) in `base_frame`, stamped `t_ns`.
 pub fn odometry(
     t_ns: u64,
     (x, y, th, v, w): (f64, f64, f64, f64, f64),
     odom_frame: &str,
     base_frame: &str,
-) -> Odometry {
-    Odometry {
-        header: header(t_ns, odom_frame),
-        child_frame_id: base_frame.into(),
-        pose: PoseWithCovariance {
-            pose: Pose {
-                position: Point { x, y, z: 0.0 },
-                orientation: Quaternion::from_yaw(th),
-            },
-            ..Default::default()
-        },
-        twist: TwistWithCovariance {
-            twist: Twist {
-                linear: Vector3 {
-                    x: v,
-                    y: 0.0,
-                    z: 0.0,
-                },
-                angular: Vector3 {
-                    x: 0.0,
-                    y: 0.0,
-                    z: w,
-                },
-            },
-            ..Default::default()
-        },
+    msg: &mut Odometry,
+) {
+    msg.header.stamp = header(t_ns, "").stamp;
+    if msg.header.frame_id != odom_frame {
+        set_text(&mut msg.header.frame_id, format_args!("{odom_frame}"));
     }
+    if msg.child_frame_id != base_frame {
+        set_text(&mut msg.child_frame_id, format_args!("{base_frame}"));
+    }
+    msg.pose = PoseWithCovariance {
+        pose: Pose {
+            position: Point { x, y, z: 0.0 },
+            orientation: Quaternion::from_yaw(th),
+        },
+        ..Default::default()
+    };
+    msg.twist = TwistWithCovariance {
+        twist: Twist {
+            linear: Vector3 {
+                x: v,
+                y: 0.0,
+                z: 0.0,
+            },
+            angular: Vector3 {
+                x: 0.0,
+                y: 0.0,
+                z: w,
+            },
+        },
+        ..Default::default()
+    };
 }
 
 #[cfg(test)]
