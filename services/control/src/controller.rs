@@ -27,8 +27,9 @@ use crate::estimator::{EstState, Estimator};
 use crate::flags::slip as slip_flags;
 use crate::kinematic::{track, Tracking};
 use crate::law::Law;
+use crate::observer::ObserverOutput;
 use crate::sample_clock::SampleClock;
-use crate::slip_stage::{SlipEstimate, SlipStage};
+use crate::slip_stage::SlipStage;
 use crate::time_scale::{shift_reference, TimeScaler};
 use crate::traction::{floor_cannot_follow, wheel_flags, TractionControl};
 use crate::velocity_output::OutputMode;
@@ -88,7 +89,7 @@ struct Shared<'a> {
     /// η = (v̂ ∓ b θ̇)/r [rad/s]: traction control's reference (it must not depend on the
     /// observer's health) and the observer's health guard.
     eta_ground: Vector2<f64>,
-    slip: SlipEstimate,
+    slip: ObserverOutput,
     track: Tracking,
 }
 
@@ -223,7 +224,7 @@ impl Controller {
     }
 
     /// The slip stage.
-    fn observe(&mut self, st: &EstState, eta_ground: Vector2<f64>, t: Timing) -> SlipEstimate {
+    fn observe(&mut self, st: &EstState, eta_ground: Vector2<f64>, t: Timing) -> ObserverOutput {
         let cfg = &self.cfg;
         self.slip
             .step(&cfg.observer, &cfg.robot, st, eta_ground, t.dt, t.period)
@@ -296,7 +297,7 @@ impl Controller {
         let v = self.velocity.step(
             &self.cfg,
             kin.eta_d,
-            c.slip.i_inst,
+            c.slip.i_hat,
             c.eta_ground,
             c.st.omega,
             c.r_given,
@@ -364,7 +365,7 @@ impl Controller {
         let (slip, err) = (&c.slip, &c.track.err);
         ControlOutput {
             i_hat: [slip.i_report.x, slip.i_report.y],
-            s_obs: [slip.s_obs.x, slip.s_obs.y],
+            s_obs: [slip.s.x, slip.s.y],
             slip_flags: slip.flags,
             x_e: err.x_e,
             y_e: err.y_e,

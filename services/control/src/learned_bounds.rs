@@ -1,5 +1,5 @@
 //! Bounds a restored checkpoint ([`Learned`]) must satisfy before
-//! [`Controller::load_learned`](crate::Controller::load_learned) takes it (issue 12).
+//! [`Controller::load_learned`](crate::Controller::load_learned) takes it.
 //!
 //! A checkpoint is a file on disk: it may be torn, hand-edited, written by another
 //! configuration or hostile. Before this check a checkpoint with FWNN weights of 1e300 was

@@ -99,7 +99,8 @@ pub struct ObserverConfig {
     pub guard_abs: f64,
 }
 
-/// Output of one observer step.
+/// Output of one observer step, and of the slip stage (without an observer: η̂ = ω, zero
+/// slip, `NO_OBSERVER`).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct ObserverOutput {
     /// Slip estimate î [1], [left, right] (instantaneous, two-signed).

@@ -9,24 +9,9 @@
 use crate::config::ObserverKind;
 use crate::estimator::EstState;
 use crate::flags::slip as slip_flags;
-use crate::observer::{ObserverConfig, SlipObserver};
+use crate::observer::{ObserverConfig, ObserverOutput, SlipObserver};
 use nalgebra::Vector2;
 use wmr_model::RobotParams;
-
-/// What the slip stage gives the rest of the step.
-#[derive(Clone, Copy, Debug)]
-pub struct SlipEstimate {
-    /// η̂ [rad/s]: the wheel speed the dynamic loop acts on.
-    pub eta_hat: Vector2<f64>,
-    /// The published slip estimate (low-passed î) [1]; zero without observer.
-    pub i_report: Vector2<f64>,
-    /// The instantaneous slip estimate î [1]; zero without observer.
-    pub i_inst: Vector2<f64>,
-    /// The observer's sliding variables [s₁, s₂] [rad]; zero without observer.
-    pub s_obs: Vector2<f64>,
-    /// `crate::flags::slip` bits (`NO_OBSERVER` without one).
-    pub flags: u32,
-}
 
 /// The slip stage's state.
 #[derive(Clone, Copy, Debug)]
@@ -95,13 +80,13 @@ impl SlipStage {
         eta_ground: Vector2<f64>,
         dt: f64,
         period: f64,
-    ) -> SlipEstimate {
+    ) -> ObserverOutput {
         let Some(obs) = &mut self.observer else {
-            return SlipEstimate {
+            return ObserverOutput {
                 eta_hat: st.omega,
                 i_report: Vector2::zeros(),
-                i_inst: Vector2::zeros(),
-                s_obs: Vector2::zeros(),
+                i_hat: Vector2::zeros(),
+                s: Vector2::zeros(),
                 flags: slip_flags::NO_OBSERVER,
             };
         };
@@ -118,12 +103,6 @@ impl SlipStage {
                 self.ratio[k] = (o.eta_hat[k] / st.omega[k]).clamp(0.0, 2.0);
             }
         }
-        SlipEstimate {
-            eta_hat: o.eta_hat,
-            i_report: o.i_report,
-            i_inst: o.i_hat,
-            s_obs: o.s,
-            flags: o.flags,
-        }
+        o
     }
 }

@@ -1,4 +1,4 @@
-//! Velocity output mode (issue 13): for a base with its own wheel-speed loop, the controller
+//! Velocity output mode: for a base with its own wheel-speed loop, the controller
 //! commands encoder wheel speeds ω_d [rad/s] instead of torques.
 //!
 //! The kinematic loop (eq 30, 34) gives the ground-referred wheel speeds η_d [rad/s] the robot
