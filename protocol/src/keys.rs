@@ -85,8 +85,8 @@ pub fn controller_alive(robot: &str, id: &str) -> String {
     key(robot, &format!("alive/controller/{id}"))
 }
 /// Every controller's liveliness token for `robot` (`wmr/<robot>/alive/controller/**`: it
-/// also matches the id-less token of protocol-v3 controllers before issue 12, which
-/// [`controller_id_of`] does not take as an identity).
+/// also matches the id-less token of protocol-v3 controllers that predate per-controller
+/// identity, which [`controller_id_of`] does not take as an identity).
 pub fn controllers_alive(robot: &str) -> String {
     key(robot, "alive/controller/**")
 }

@@ -1,4 +1,4 @@
-//! Fault injection with real processes and real Zenoh (issue 12): a real `wmr-controller`,
+//! Fault injection with real processes and real Zenoh: a real `wmr-controller`,
 //! `wmr-planner` and `wmr-plant` (robot r1, the paper's circle with the paper's slip,
 //! fwnn-smo), and faults done to them from outside, as they happen on a robot:
 //!

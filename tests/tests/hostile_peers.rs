@@ -1,11 +1,11 @@
 //! A hostile peer on the same Zenoh network (no access control: loopback) against a live
 //! lockstep run of controller, planner and plant: one far-future reference, one sensor sample
 //! with its sequence number shifted by 2^63, forged answers to every sensor sample, puts on
-//! wildcard keys, and a second controller for the same robot. Each attack failed on the
-//! `main` before issue 12 (measured there: the robot lost its references, the base was locked
-//! out, forged torques were applied, the second controller served unnoticed); now the run's
-//! torques are bit-identical to the one-process `wmr-eval` run, and the attack is counted
-//! where it was stopped.
+//! wildcard keys, and a second controller for the same robot. Each attack failed on the `main`
+//! before the hostile-peer hardening (measured there: the robot lost its references, the base
+//! was locked out, forged torques were applied, the second controller served unnoticed); now
+//! the run's torques are bit-identical to the one-process `wmr-eval` run, and the attack is
+//! counted where it was stopped.
 
 use std::process::{Command, Stdio};
 use std::sync::{Arc, Mutex};

@@ -1,9 +1,9 @@
 //! The default configuration (`services/controller/config/default.toml`) against a real-time
 //! plant on a loaded machine: 20 runs of the paper's circle with slip while a bounded CPU hog
-//! spins on one of the two cores. Before issue 12, 3 of 7 such runs diverged (a 276 ms stall →
-//! lost samples → a controller reset → a 22.8 N·m kick → 7.4e4 N·m). Now none diverges and no
-//! applied torque exceeds the configured limit; each run's path error and deadline misses are
-//! printed.
+//! spins on one of the two cores. Before the stall handling, 3 of 7 such runs diverged (a
+//! 276 ms stall → lost samples → a controller reset → a 22.8 N·m kick → 7.4e4 N·m). Now none
+//! diverges and no applied torque exceeds the configured limit; each run's path error and
+//! deadline misses are printed.
 //!
 //! The hog is one thread of this test process spinning until the runs are over (or 10 min at
 //! most); the plant restarts its clock at 0 each run, as a rebooted base would, and the one

@@ -6,8 +6,9 @@
 //! (`ice-strip-line-lab`), and the same line asking 2.2× what the ice gives
 //! (`ice-strip-line-steep-lab`: the reference is slowed, status `TractionLimited`). Every
 //! controller keeps the path; fwnn-smo keeps it best, or within a stated tie (the wet patch
-//! since issue 11: 1.2×); no wheel spins, no sample is refused, no watchdog trips. Without the MuJoCo plant the test is skipped
-//! on a developer's machine and fails in CI (env `CI` set). Measured values are printed.
+//! since the gyro-noise fix of docs/control.md §16.6: 1.2×); no wheel spins, no sample is
+//! refused, no watchdog trips. Without the MuJoCo plant the test is skipped on a developer's
+//! machine and fails in CI (env `CI` set). Measured values are printed.
 
 use std::path::Path;
 
@@ -152,9 +153,9 @@ fn a_wet_patch_and_an_icy_strip_on_the_circle() {
     if !mujoco_present() {
         return;
     }
-    // Measured: cross-track fwnn-smo 1.72e-2 m, fwnn 1.52e-2, asmc 1.44e-2 (issue 10:
-    // fwnn-smo ≤ 5 cm on the ice). Until issue 11 the baselines were at 2.24e-2 and fwnn-smo
-    // (1.75e-2) led; the gyro-noise fix of issue 11 (docs/control.md §16.6) helped the two
+    // Measured: cross-track fwnn-smo 1.72e-2 m, fwnn 1.52e-2, asmc 1.44e-2 (required:
+    // fwnn-smo ≤ 5 cm on the ice). Until the gyro-noise fix (docs/control.md §16.6) the
+    // baselines were at 2.24e-2 and fwnn-smo (1.75e-2) led; that fix helped the two
     // encoder-fed baselines most, and on this floor fwnn-smo is now up to 15 % behind fwnn: a
     // tie bound of 1.2 (the Rust traction model still has fwnn-smo ahead, 2.1 vs 3.2 cm).
     let runs = run_all("wet-patch-circle-lab");

@@ -1,4 +1,4 @@
-//! A ROS 2 base drives the controller (issue 13): `wmr-ros2-base`, a Python process written
+//! A ROS 2 base drives the controller: `wmr-ros2-base`, a Python process written
 //! from the ROS 2 message definitions and the paper's robot model alone
 //! (`sim-plant/ros2-base/`), publishes `JointState`, `Imu`, `Odometry` and the reference twist
 //! on `cmd_vel` as CDR encoded by rosbags, and runs its own simulated robot from the
@@ -9,7 +9,7 @@
 //! the key), and once on Humble's rmw_zenoh keys (`TypeHashNotSupported` in place of the
 //! hash). All on the paper's circle with its slip schedule:
 //!
-//! - the run tracks: max position error ≤ 1e-2 m (the issue's bound; measured ~4e-5 m);
+//! - the run tracks: max position error ≤ 1e-2 m (the required bound; measured ~4e-5 m);
 //! - the status arrives as `diagnostic_msgs/DiagnosticArray`, level OK while tracking;
 //! - every payload decodes on both sides (the base counts its decode failures; the
 //!   controller's counters show every JointState as an accepted sample, none rejected);

@@ -1,4 +1,4 @@
-//! Bounded soak (issue 12): one `wmr-controller` process (with its planner: a [`Rig`]) drives
+//! Bounded soak: one `wmr-controller` process (with its planner: a [`Rig`]) drives
 //! the paper's circle (`paper-circle-slip`: an `arc` path, defined for all time, with the
 //! slip schedule in the first 14 s and the disturbance torque all along) for 600 s of
 //! simulated time with a lockstep `wmr-plant` at 1 kHz, then — the same controller and

@@ -1,7 +1,7 @@
-//! Velocity output mode (issue 13) across processes: a real `wmr-controller` in output mode
-//! `velocity` publishes `WheelSpeedCommand`s on `wheel_speed` (nothing on `torque`), a real
-//! `wmr-plant` with a velocity base (`--base velocity`: its own wheel-speed PI loop) applies
-//! them in lockstep, and a real `wmr-planner` drives the reference.
+//! Velocity output mode (docs/control.md §17) across processes: a real `wmr-controller` in
+//! output mode `velocity` publishes `WheelSpeedCommand`s on `wheel_speed` (nothing on
+//! `torque`), a real `wmr-plant` with a velocity base (`--base velocity`: its own wheel-speed
+//! PI loop) applies them in lockstep, and a real `wmr-planner` drives the reference.
 //!
 //! - `paper-circle-slip`: velocity mode against torque mode and against the open-loop
 //!   `diff_drive_controller` behaviour (wheel speeds from the reference twist) on the same

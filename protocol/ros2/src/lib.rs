@@ -1,4 +1,4 @@
-//! ROS 2 message layer of wmr-slip (issue 13, "Bases that speak ROS 2").
+//! ROS 2 message layer of wmr-slip, for bases that speak ROS 2.
 //!
 //! Pure (no Zenoh, no async): the controller's ROS 2 bridge puts these bytes on Zenoh.
 //!

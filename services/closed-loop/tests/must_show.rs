@@ -1,4 +1,5 @@
-//! Every "Must show" line of issue 3 that is a closed-loop number, with the default gain set.
+//! Every "Must show" line of the paper reproduction (docs/control.md §11) that is a closed-loop
+//! number, with the default gain set.
 //! Each 20 s run takes well under a second in release.
 
 use std::path::PathBuf;

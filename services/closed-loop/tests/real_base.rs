@@ -1,9 +1,10 @@
-//! What a real base does to the controller (issue 11's must-shows), on the project's simulator
-//! with the faults it plays (`docs/sim-faults.md`): lost samples and stamp jitter, sample rates
-//! from 1 kHz down to 100 Hz, wheels 5 % off the model's radius, a 40 % heavier robot, a base
-//! that clips below the configured torque limit. Default gains, scenarios from
-//! `sim-plant/scenarios/`, judged by the evaluator `wmr-eval --json` uses. Each threshold is
-//! the issue's; the measured value is in the comment beside it (docs/control.md §16).
+//! What a real base does to the controller (the must-shows of docs/control.md §16), on the
+//! project's simulator with the faults it plays (`docs/sim-faults.md`): lost samples and stamp
+//! jitter, sample rates from 1 kHz down to 100 Hz, wheels 5 % off the model's radius, a 40 %
+//! heavier robot, a base that clips below the configured torque limit. Default gains,
+//! scenarios from `sim-plant/scenarios/`, judged by the evaluator `wmr-eval --json` uses. Each
+//! threshold is the required one; the measured value is in the comment beside it
+//! (docs/control.md §16).
 
 use wmr_control::ControllerKind;
 use wmr_loop::{run_closed_loop, EvalSummary, Scenario};

@@ -1,4 +1,4 @@
-//! Hostile checkpoints are refused and the controller starts cold (issue 12).
+//! Hostile checkpoints are refused and the controller starts cold.
 //!
 //! Each case writes a checkpoint file into a checkpoint directory, as the service would find
 //! it after a restart, restores it with the service's own `wmr_controller::checkpoint::restore`
