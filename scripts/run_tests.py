@@ -255,12 +255,26 @@ def schedule(suites: list[Suite], jobs: int, log_dir: Path, env: dict[str, str])
         progress.report(s)
 
 
-def failure_excerpt(s: Suite, lines: int = 40) -> str:
-    text = s.log.read_text(errors="replace").splitlines() if s.log else []
-    if s.kind == "rust" and "failures:" in text:
-        start = text.index("failures:")
-        text = text[start:]
-    return "\n".join("    " + l for l in text[-lines:])
+ERROR_LINE = re.compile(r"\bERROR\b|\berror:|\bError:|exited|refused|did not come up|timed out")
+
+
+def failure_excerpt(s: Suite, lines: int = 40, errors: int = 12) -> str:
+    """The log's end (from the failures section of a Rust suite), after the last few lines
+    anywhere in the log that look like a child process's error (a spawned binary's stderr
+    comes before the test's own verdict)."""
+    full = s.log.read_text(errors="replace").splitlines() if s.log else []
+    text = full
+    if s.kind == "rust" and "failures:" in full:
+        text = full[full.index("failures:"):]
+    end = text[-lines:]
+    seen = set(end)
+    flagged = [l for l in full if ERROR_LINE.search(l) and l not in seen][-errors:]
+    out = []
+    if flagged:
+        out.append("    (error lines earlier in the log:)")
+        out += ["    " + l[:300] for l in flagged]
+    out += ["    " + l for l in end]
+    return "\n".join(out)
 
 
 def summary(suites: list[Suite], wall: float, load0: str) -> int:

@@ -38,6 +38,12 @@ done
 
 t0=$SECONDS
 log_dir=$repo/target/test-logs
+# The previous run's logs are kept one run back (target/test-logs.previous), so that running
+# the command again does not erase why the last run failed.
+if [[ -d $log_dir ]]; then
+    rm -rf "$log_dir.previous"
+    mv "$log_dir" "$log_dir.previous"
+fi
 mkdir -p "$log_dir"
 children=()
 cleanup() {
