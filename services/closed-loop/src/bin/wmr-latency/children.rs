@@ -16,8 +16,11 @@ use zenoh::Wait;
 use crate::cli::Args;
 use crate::plan::Plan;
 
-/// How long the children get to come up.
-pub const STARTUP: Duration = Duration::from_secs(15);
+/// How long the children get to come up. Generous: with two profiles started at once beside
+/// another suite, a peer's first connection can be refused and retried on Zenoh's back-off
+/// (measured: the low-latency profile's controller or planner not up within 15 s, twice in
+/// seven fresh-clone test runs); a bench that waits longer costs nothing.
+pub const STARTUP: Duration = Duration::from_secs(60);
 
 /// The running children.
 pub struct Children {
