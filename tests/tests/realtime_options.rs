@@ -47,17 +47,22 @@ fn run(dir: &std::path::Path, rt: bool, seconds: &str) -> Measured {
     )
     .unwrap();
     let text = if rt {
-        base.replace(
-            "[service.realtime]\npriority = 0\nmlockall = false",
-            "[service.realtime]\npriority = 50\nmlockall = true",
-        )
+        // The default file with the real-time table switched on, set as TOML values (the
+        // generated file has each key's unit and range beside it).
+        let mut t: toml::Table = toml::from_str(&base).unwrap();
+        let realtime = t["service"]["realtime"].as_table().cloned();
+        let mut realtime = realtime.expect("the realtime table is in the default file");
+        realtime.insert("priority".into(), toml::Value::Integer(50));
+        realtime.insert("mlockall".into(), toml::Value::Boolean(true));
+        t.get_mut("service")
+            .and_then(|v| v.as_table_mut())
+            .unwrap()
+            .insert("realtime".into(), toml::Value::Table(realtime));
+        toml::to_string(&t).unwrap()
     } else {
         base.clone()
     };
-    assert!(
-        !rt || text != base,
-        "the realtime table is in the default file"
-    );
+    assert!(!rt || text != base, "the realtime options are switched on");
     std::fs::write(&config, text).unwrap();
     let ep = free_endpoint();
     let ctrl = start_controller(&ep, &["--config", config.to_str().unwrap()], "warn");
